@@ -1,0 +1,83 @@
+"""Run configuration: plain dataclasses with a ``quick`` (CI) and a ``full`` (users) preset.
+
+The notebooks and the command line read the same presets. An experiment is a one-line change::
+
+    config = preset("full")
+    config = dataclasses.replace(config, render=dataclasses.replace(config.render, n_samples=256))
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+from data_synth import SynthConfig
+
+__all__ = ["PROFILE_ENV", "PROFILES", "RenderConfig", "SeriesConfig", "from_environment", "preset"]
+
+PROFILE_ENV = "NERFFEAT_PROFILE"
+PROFILES = ("quick", "full")
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """How images are rendered from a field.
+
+    Attributes:
+        n_samples: samples per ray.
+        preview_width: width in pixels of demonstration renders (height follows 4:3).
+    """
+
+    n_samples: int = 128
+    preview_width: int = 160
+
+    def __post_init__(self) -> None:
+        if self.n_samples < 1:
+            raise ValueError(f"n_samples must be >= 1, got {self.n_samples}")
+        if self.preview_width < 8 or self.preview_width % 4:
+            raise ValueError(
+                f"preview_width must be a multiple of 4 >= 8, got {self.preview_width}"
+            )
+
+    @property
+    def preview_height(self) -> int:
+        """Height of demonstration renders (4:3)."""
+        return self.preview_width * 3 // 4
+
+
+@dataclass(frozen=True)
+class SeriesConfig:
+    """Everything one run of the series depends on.
+
+    Attributes:
+        profile: ``"quick"`` or ``"full"`` (informative; the fields below are what matter).
+        data: the synthetic dataset (identical in both profiles, so caches are shared).
+        render: rendering settings.
+        seed: the run's seed for everything random outside the dataset.
+    """
+
+    profile: str = "full"
+    data: SynthConfig = field(default_factory=SynthConfig)
+    render: RenderConfig = field(default_factory=RenderConfig)
+    seed: int = 0
+
+
+def preset(name: str) -> SeriesConfig:
+    """The ``quick`` or ``full`` configuration.
+
+    Args:
+        name: profile name.
+
+    Returns:
+        The preset; ``quick`` keeps every gate meaningful with smaller counts.
+    """
+    if name == "full":
+        return SeriesConfig(profile="full")
+    if name == "quick":
+        return SeriesConfig(profile="quick", render=RenderConfig(n_samples=64, preview_width=80))
+    raise ValueError(f"unknown profile {name!r}; expected one of {', '.join(PROFILES)}")
+
+
+def from_environment(default: str = "full") -> SeriesConfig:
+    """The preset named by the ``NERFFEAT_PROFILE`` environment variable (``default`` if unset)."""
+    return preset(os.environ.get(PROFILE_ENV, default))
