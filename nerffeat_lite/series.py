@@ -34,7 +34,7 @@ NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
 
 
 def series_notebooks(folder: Path = NOTEBOOK_DIR, only: list[str] | None = None) -> list[Path]:
-    """The series' notebooks in order (``NN_name.ipynb``), optionally only those with given prefixes."""
+    """The notebooks ``NN_name.ipynb`` in order, optionally only those with the given prefixes."""
     paths = sorted(folder.glob("[0-9][0-9]_*.ipynb"))
     if only:
         paths = [p for p in paths if any(p.name.startswith(prefix) for prefix in only)]

@@ -69,7 +69,7 @@ def test_weights_by_hand_for_two_samples():
 
 
 def test_render_image_sphere_silhouette_matches_projected_disc():
-    # Camera at distance 3 looking at a sphere of radius 0.6: the disc radius is f r / sqrt(d^2-r^2).
+    # Camera at distance d = 3, sphere radius r = 0.6: the disc radius is f r / sqrt(d^2 - r^2).
     f, size = 40.0, 48
     K = torch.tensor(
         [[f, 0, (size - 1) / 2], [0, f, (size - 1) / 2], [0, 0, 1]], dtype=torch.float64

@@ -1,4 +1,4 @@
-"""The interface every field implements: points (and view directions) in, density/colour/feature out."""
+"""The interface every field implements: points and directions in; density, colour, feature out."""
 
 from __future__ import annotations
 
