@@ -32,12 +32,14 @@ def _check_poses(poses: torch.Tensor, name: str) -> None:
         raise ValueError(f"{name} must have shape (B, 4, 4), got {tuple(poses.shape)}")
 
 
-def pixel_grid(height: int, width: int, device=None, dtype=torch.float32) -> torch.Tensor:
+def pixel_grid(height: int, width: int, device=None, dtype=None) -> torch.Tensor:
     """All pixel centres of an image, row-major.
 
     Args:
         height: image height H in pixels.
         width: image width W in pixels.
+        device: tensor device.
+        dtype: floating dtype (torch's default if None).
 
     Returns:
         ``(H * W, 2)`` tensor of ``(u, v)`` = (column, row) integer pixel centres.
@@ -106,6 +108,7 @@ def camera_rays(
         raise ValueError(
             f"pixels must have shape (B={K.shape[0]}, N, 2), got {tuple(pixels.shape)}"
         )
+    pixels = pixels.to(K.dtype)
     homogeneous = torch.cat([pixels, torch.ones_like(pixels[..., :1])], dim=-1)  # (B, N, 3)
     directions_cam = homogeneous @ torch.linalg.inv(K).transpose(1, 2)  # z == 1
     camera_to_world = invert_pose(world_to_camera)

@@ -42,7 +42,7 @@ def render_image(
     box_max,
     n_samples: int = 64,
     background: torch.Tensor | None = None,
-    chunk: int = 8192,
+    samples_per_chunk: int = 1 << 18,
 ) -> RenderedImage:
     """Render colour, silhouette, depth and feature images without gradients.
 
@@ -59,7 +59,8 @@ def render_image(
         box_max: ``(3,)`` upper corner.
         n_samples: samples per ray.
         background: optional ``(3,)`` colour behind the field.
-        chunk: rays evaluated at once (bounds memory).
+        samples_per_chunk: field evaluations at once; bounds memory (rays per chunk =
+            ``samples_per_chunk // n_samples``).
 
     Returns:
         `RenderedImage`.
@@ -76,6 +77,7 @@ def render_image(
     feature = None
     near, far, hit = ray_box_intersection(origins, directions, box_min, box_max)
     hit_index = torch.nonzero(hit).squeeze(-1)
+    chunk = max(1, samples_per_chunk // n_samples)
     for start in range(0, hit_index.numel(), chunk):
         index = hit_index[start : start + chunk]
         samples = stratified_samples(near[index], far[index], n_samples, jitter=False)

@@ -16,6 +16,7 @@ import argparse
 import base64
 import json
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -31,6 +32,7 @@ from nerffeat_lite.report import OUTPUT_ENV
 __all__ = ["execute_notebook", "main", "series_notebooks"]
 
 NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
 def series_notebooks(folder: Path = NOTEBOOK_DIR, only: list[str] | None = None) -> list[Path]:
@@ -105,14 +107,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument("--profile", choices=PROFILES, default="full")
     parser.add_argument("--only", nargs="*", help="notebook prefixes to run, e.g. 00 01")
+    parser.add_argument("--notebooks", type=Path, default=NOTEBOOK_DIR, help="series folder")
     parser.add_argument(
         "--in-place", action="store_true", help="also write executed notebooks back into notebooks/"
     )
     args = parser.parse_args(argv)
 
-    paths = series_notebooks(only=args.only)
+    paths = series_notebooks(args.notebooks, only=args.only)
     if not paths:
-        print(f"error: no notebooks matched in {NOTEBOOK_DIR}", file=sys.stderr)
+        print(f"error: no notebooks matched in {args.notebooks}", file=sys.stderr)
         return 2
     out = args.out.resolve()
     (out / "notebooks").mkdir(parents=True, exist_ok=True)
@@ -127,7 +130,8 @@ def main(argv: list[str] | None = None) -> int:
             notebook = execute_notebook(path)
         except CellExecutionError as error:
             failed.append(path.stem)
-            print(f"{path}: a cell failed: {str(error).strip().splitlines()[-1]}", file=sys.stderr)
+            last_line = _ANSI.sub("", str(error)).strip().splitlines()[-1]
+            print(f"{path}: a cell failed: {last_line}", file=sys.stderr)
             continue
         finally:
             seconds[path.stem] = time.perf_counter() - start

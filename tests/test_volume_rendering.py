@@ -70,14 +70,14 @@ def test_weights_by_hand_for_two_samples():
 
 def test_render_image_sphere_silhouette_matches_projected_disc():
     # Camera at distance d = 3, sphere radius r = 0.6: the disc radius is f r / sqrt(d^2 - r^2).
-    f, size = 40.0, 48
+    f, size = 80.0, 64
     K = torch.tensor(
         [[f, 0, (size - 1) / 2], [0, f, (size - 1) / 2], [0, 0, 1]], dtype=torch.float64
     )
     pose = torch.eye(4, dtype=torch.float64)
     pose[2, 3] = 3.0
     image = render_image(
-        SoftSphere(radius=0.6, softness=0.005, sigma_max=200.0),
+        SoftSphere(radius=0.6, softness=1e-4, sigma_max=1e4),  # practically opaque
         K,
         pose,
         size,
@@ -88,9 +88,9 @@ def test_render_image_sphere_silhouette_matches_projected_disc():
     )
     radius_px = f * 0.6 / math.sqrt(3.0**2 - 0.6**2)
     area = (image.silhouette > 0.5).sum().item()
-    assert area == pytest.approx(math.pi * radius_px**2, rel=0.05)
+    assert area == pytest.approx(math.pi * radius_px**2, rel=0.02)
     centre = image.depth[size // 2, size // 2].item()
-    assert centre == pytest.approx(3.0 - 0.6, abs=0.02)
+    assert centre == pytest.approx(3.0 - 0.6, abs=2.0 / 128)  # one sampling bin
     assert image.feature.shape == (size, size, 3)
 
 

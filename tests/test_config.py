@@ -1,0 +1,32 @@
+import dataclasses
+
+import pytest
+
+from nerffeat_lite.config import PROFILE_ENV, RenderConfig, from_environment, preset
+
+
+def test_presets_differ_only_in_counts_and_share_the_dataset():
+    quick, full = preset("quick"), preset("full")
+    assert quick.data == full.data
+    assert quick.render.n_samples < full.render.n_samples
+    assert (quick.profile, full.profile) == ("quick", "full")
+
+
+def test_profile_comes_from_the_environment(monkeypatch):
+    monkeypatch.setenv(PROFILE_ENV, "quick")
+    assert from_environment() == preset("quick")
+    monkeypatch.delenv(PROFILE_ENV)
+    assert from_environment().profile == "full"
+
+
+def test_unknown_profile_and_bad_values_are_rejected():
+    with pytest.raises(ValueError, match="unknown profile 'fast'"):
+        preset("fast")
+    with pytest.raises(ValueError, match="n_samples"):
+        RenderConfig(n_samples=0)
+
+
+def test_an_experiment_is_a_one_line_replace():
+    config = preset("full")
+    changed = dataclasses.replace(config, render=dataclasses.replace(config.render, n_samples=7))
+    assert changed.render.n_samples == 7 and config.render.n_samples != 7
