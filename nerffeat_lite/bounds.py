@@ -19,9 +19,10 @@ Three steps, all in the world frame of the poses (in practice the anchor camera 
    gives ``centre`` and ``half_extent``; ``scale = margin * max(half_extent)``. The normalised
    frame is ``x_n = (x - centre) / scale``, which puts the object inside ``[-1, 1]^3``.
 
-Lattices over ``[-1, 1]^3`` (the hull, density grids for meshing) hold *voxel centres* with index
-order ``(x, y, z)``: entry ``[i, j, k]`` sits at ``(-1 + (2 i + 1) / R, -1 + (2 j + 1) / R,
--1 + (2 k + 1) / R)``, see :func:`lattice_points`.
+The hull is a voxel occupancy over ``[-1, 1]^3``, indexed by *voxel centres* in the order
+``(x, y, z)``: entry ``[i, j, k]`` is the voxel around ``(-1 + (2 i + 1) / R, -1 + (2 j + 1) / R,
+-1 + (2 k + 1) / R)``, see :func:`lattice_points`. (Density grids for marching cubes sample the
+lattice that includes the cube's faces instead, see :mod:`nerffeat_lite.mesh`.)
 
 Example:
     >>> bounds = estimate_bounds(masks, K, relative_poses)  # doctest: +SKIP

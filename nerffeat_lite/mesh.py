@@ -1,13 +1,15 @@
 """Meshes from density grids (marching cubes) and point-set distances to compare them.
 
-A density grid samples a field on the voxel centres of ``[-1, 1]^3`` (the normalised frame of
-:mod:`nerffeat_lite.bounds`), index order ``(x, y, z)``: ``grid[i, j, k]`` is the density at
-``lattice_points(R)[i, j, k] = -1 + (2 (i, j, k) + 1) / R``. Marching cubes finds the surface
-where the density crosses ``level`` (higher inside); faces are wound so normals point outwards.
+A density grid samples a field on a regular lattice over ``[-1, 1]^3`` (the normalised frame of
+:mod:`nerffeat_lite.bounds`) *including its faces*, index order ``(x, y, z)``: ``grid[i, j, k]``
+is the density at ``(x_i, x_j, x_k)`` with ``x_i = -1 + 2 i / (R - 1)``, i.e.
+``torch.linspace(-1, 1, R)`` per axis and ``meshgrid(..., indexing="ij")``. Marching cubes finds
+the surface where the density crosses ``level`` (higher inside); faces are wound so normals point
+outwards.
 
 Example:
-    >>> from nerffeat_lite.bounds import lattice_points
-    >>> points = lattice_points(32)
+    >>> axis = np.linspace(-1.0, 1.0, 32)
+    >>> points = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1)
     >>> sphere = extract_mesh(0.5 - np.linalg.norm(points, axis=-1), level=0.0)
     >>> bool(sphere.is_watertight)
     True
@@ -35,8 +37,9 @@ def extract_mesh(
     """The ``level`` iso-surface of a density grid over ``[-1, 1]^3`` as a triangle mesh.
 
     Args:
-        density_grid: ``(Rx, Ry, Rz)`` densities (usually cubic, each side >= 2) at the voxel
-            centres of ``[-1, 1]^3``, index order ``(x, y, z)`` (see the module docstring).
+        density_grid: ``(Rx, Ry, Rz)`` densities (usually cubic, each side >= 2) on the lattice
+            ``x_i = -1 + 2 i / (R - 1)`` over ``[-1, 1]^3``, index order ``(x, y, z)`` (see the
+            module docstring).
         level: iso-value, strictly between the grid's minimum and maximum.
         bounds: when given, vertices are mapped from the normalised frame to the world frame
             (``bounds.from_normalised``, e.g. mm); otherwise they stay normalised.
@@ -44,7 +47,8 @@ def extract_mesh(
             floaters).
 
     Returns:
-        The mesh (vertices ``(V, 3)`` float64, faces ``(F, 3)``), outward-facing normals.
+        The mesh (vertices ``(V, 3)`` float64 with float32 precision, faces ``(F, 3)``), normals
+        outwards, no degenerate faces. It is open where the surface reaches the cube's faces.
 
     Raises:
         ValueError: for a grid that is not 3-D with sides >= 2, non-finite values, or a
@@ -60,9 +64,11 @@ def extract_mesh(
     low, high = grid.min(), grid.max()
     if not low < level < high:
         raise ValueError(f"level {level} must lie strictly between the grid's {low} and {high}")
-    spacing = 2.0 / np.array(grid.shape, dtype=np.float64)
-    vertices, faces, _, _ = marching_cubes(grid, level=level, spacing=tuple(spacing))
-    vertices = vertices + (spacing / 2.0 - 1.0)  # lattice index * spacing -> voxel centres
+    spacing = 2.0 / (np.array(grid.shape, dtype=np.float64) - 1.0)
+    vertices, faces, _, _ = marching_cubes(
+        grid, level=level, spacing=tuple(spacing), allow_degenerate=False
+    )
+    vertices = vertices.astype(np.float64) - 1.0  # index * spacing, from the corner (-1, -1, -1)
     if bounds is not None:
         vertices = bounds.from_normalised(vertices)
     # skimage winds faces clockwise seen from outside for values higher inside: flip them.

@@ -5,16 +5,18 @@ import pytest
 import torch
 import trimesh
 
-from nerffeat_lite.bounds import Bounds, lattice_points
+from nerffeat_lite.bounds import Bounds
 from nerffeat_lite.mesh import chamfer_distance, extract_mesh, sample_surface
 
-RESOLUTION = 40
-VOXEL = 2.0 / RESOLUTION
+RESOLUTION = 41
+VOXEL = 2.0 / (RESOLUTION - 1)
 
 
 def blob(centre, radius, resolution=RESOLUTION):
-    """Density ``radius - |x - centre|`` on the lattice: positive inside a ball."""
-    return radius - np.linalg.norm(lattice_points(resolution) - np.asarray(centre), axis=-1)
+    """Density ``radius - |x - centre|`` on the face-inclusive lattice: positive inside a ball."""
+    axis = np.linspace(-1.0, 1.0, resolution)
+    points = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1)
+    return radius - np.linalg.norm(points - np.asarray(centre), axis=-1)
 
 
 def test_sphere_vertices_sit_at_radius_half_within_a_voxel():
@@ -25,6 +27,17 @@ def test_sphere_vertices_sit_at_radius_half_within_a_voxel():
     assert mesh.volume == pytest.approx(4 / 3 * np.pi * 0.5**3, rel=0.03)
     outward = np.einsum("ij,ij->i", mesh.face_normals, mesh.triangles_center)
     assert (outward > 0).all()
+
+
+def test_lattice_includes_the_faces_exactly():
+    # Marching cubes interpolates linearly, so a linear density puts every vertex on its plane.
+    axis = np.linspace(-1.0, 1.0, 9)
+    x, y, z = np.meshgrid(axis, axis, axis, indexing="ij")
+    for coordinate, axis_index in ((x, 0), (y, 1), (z, 2)):
+        plane = extract_mesh(coordinate, level=0.3)
+        np.testing.assert_allclose(plane.vertices[:, axis_index], 0.3, atol=1e-6)  # float32
+        others = np.delete(plane.vertices, axis_index, axis=1)
+        assert others.min() == -1.0 and others.max() == 1.0
 
 
 def test_index_order_is_x_y_z_and_bounds_map_to_the_world():
