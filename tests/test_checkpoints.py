@@ -1,7 +1,5 @@
 """Checkpoints: exact round trips, atomic saves, and one clear error for every bad file."""
 
-import io
-
 import numpy as np
 import pytest
 import torch
@@ -160,4 +158,3 @@ def test_error_message_is_one_line():
     error = CheckpointError("a/b.pt", "line one\nline two")
     assert str(error) == "a/b.pt: line one line two"
     assert isinstance(error, ValueError)
-    assert io.StringIO(str(error)).read().count("\n") == 0
