@@ -100,6 +100,7 @@ def carve_visual_hull(
     half_side: float,
     resolution: int = 64,
     dilation_px: float = 2.0,
+    outside_is_empty: bool = True,
 ) -> np.ndarray:
     """Occupancy of the silhouettes' visual hull on a voxel lattice over a cube.
 
@@ -116,6 +117,10 @@ def carve_visual_hull(
         half_side: half the cube's side, world units (> 0).
         resolution: voxels per axis ``R``.
         dilation_px: extra tolerance, pixels (>= 0), for masks a pixel or two too small.
+        outside_is_empty: the object lies wholly inside every image, as in the square crops
+            around the mask that `nerffeat_lite.views` makes, so a voxel projecting outside an
+            image or behind its camera is carved too. Without this, tight crops would leave
+            every voxel outside their field of view uncarved.
 
     Returns:
         ``(R, R, R)`` bool occupancy, index order ``(x, y, z)``; voxel ``[i, j, k]`` is centred at
@@ -155,6 +160,8 @@ def carve_visual_hull(
         carved = distance[rows, cols] > tolerance
         seen[index[inside]] = True
         alive[index[inside][carved]] = False
+        if outside_is_empty:
+            alive[index[~inside]] = False
     return (alive & seen).reshape((resolution,) * 3)
 
 

@@ -17,7 +17,7 @@ from types import ModuleType
 import data_synth
 from data_synth import SynthConfig, generate_dataset
 
-__all__ = ["cache_key", "cache_root", "code_version", "synthetic_dataset"]
+__all__ = ["cache_key", "cache_root", "code_version", "dataset_fingerprint", "synthetic_dataset"]
 
 CACHE_ENV = "NERFFEAT_CACHE"
 
@@ -63,3 +63,20 @@ def synthetic_dataset(config: SynthConfig, progress: bool = True) -> Path:
         path.parent.mkdir(parents=True, exist_ok=True)
         generate_dataset(path, config, progress=progress)
     return path
+
+
+def dataset_fingerprint(root: str | Path, split: str) -> str:
+    """A short hash of a BOP split's JSON files and its image names and sizes.
+
+    Cheap (no image is decoded) and enough to tell a changed or different dataset at the same path.
+    """
+    split_dir = Path(root) / split
+    digest = hashlib.sha256()
+    for path in sorted(split_dir.rglob("*")):
+        if path.is_file():
+            digest.update(str(path.relative_to(split_dir)).encode())
+            if path.suffix == ".json":
+                digest.update(path.read_bytes())
+            else:
+                digest.update(str(path.stat().st_size).encode())
+    return digest.hexdigest()[:12]

@@ -12,8 +12,17 @@ import os
 from dataclasses import dataclass, field
 
 from data_synth import SynthConfig
+from nerffeat_lite.stage1 import Stage1Config
 
-__all__ = ["PROFILE_ENV", "PROFILES", "RenderConfig", "SeriesConfig", "from_environment", "preset"]
+__all__ = [
+    "PROFILE_ENV",
+    "PROFILES",
+    "QualityGate",
+    "RenderConfig",
+    "SeriesConfig",
+    "from_environment",
+    "preset",
+]
 
 PROFILE_ENV = "NERFFEAT_PROFILE"
 PROFILES = ("quick", "full")
@@ -46,6 +55,19 @@ class RenderConfig:
 
 
 @dataclass(frozen=True)
+class QualityGate:
+    """Held-out quality a notebook asserts.
+
+    Attributes:
+        psnr: minimum PSNR in dB.
+        iou: minimum mask IoU.
+    """
+
+    psnr: float
+    iou: float
+
+
+@dataclass(frozen=True)
 class SeriesConfig:
     """Everything one run of the series depends on.
 
@@ -53,12 +75,18 @@ class SeriesConfig:
         profile: ``"quick"`` or ``"full"`` (informative; the fields below are what matter).
         data: the synthetic dataset (identical in both profiles, so caches are shared).
         render: rendering settings.
+        stage1: stage-1 fitting.
+        stage1_gate: the held-out quality stage 1 must reach (asserted in notebook 02).
+        stage1_comparison_seconds: wall-time budget of the grid vs MLP comparison.
         seed: the run's seed for everything random outside the dataset.
     """
 
     profile: str = "full"
     data: SynthConfig = field(default_factory=SynthConfig)
     render: RenderConfig = field(default_factory=RenderConfig)
+    stage1: Stage1Config = field(default_factory=Stage1Config)
+    stage1_gate: QualityGate = field(default_factory=lambda: QualityGate(psnr=30.0, iou=0.97))
+    stage1_comparison_seconds: float = 30.0
     seed: int = 0
 
 
@@ -74,7 +102,13 @@ def preset(name: str) -> SeriesConfig:
     if name == "full":
         return SeriesConfig(profile="full")
     if name == "quick":
-        return SeriesConfig(profile="quick", render=RenderConfig(n_samples=64, preview_width=80))
+        return SeriesConfig(
+            profile="quick",
+            render=RenderConfig(n_samples=64, preview_width=80),
+            stage1=Stage1Config(steps=250, coarse_resolution=32, grid_resolution=64),
+            stage1_gate=QualityGate(psnr=25.0, iou=0.95),
+            stage1_comparison_seconds=4.0,
+        )
     raise ValueError(f"unknown profile {name!r}; expected one of {', '.join(PROFILES)}")
 
 
