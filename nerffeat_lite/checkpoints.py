@@ -25,6 +25,7 @@ from pathlib import Path
 import torch
 
 from nerffeat_lite.cache import cache_root
+from nerffeat_lite.errors import FileProblem
 
 __all__ = [
     "FORMAT",
@@ -43,7 +44,7 @@ _SEQUENCES = (list, tuple)
 _MAPPINGS = (dict, OrderedDict)  # module state_dicts are OrderedDicts
 
 
-class CheckpointError(ValueError):
+class CheckpointError(FileProblem):
     """A checkpoint that cannot be written or read, reported as ``"<path>: <problem>"``.
 
     The message is always one line (line breaks in ``problem`` become spaces), so a command line
@@ -61,15 +62,6 @@ class CheckpointError(ValueError):
         >>> str(CheckpointError("runs/a/stage1.pt", "missing file"))
         'runs/a/stage1.pt: missing file'
     """
-
-    def __init__(self, path: str | os.PathLike[str], problem: str) -> None:
-        problem = " ".join(str(problem).split())
-        super().__init__(path, problem)
-        self.path = path
-        self.problem = problem
-
-    def __str__(self) -> str:
-        return f"{self.path}: {self.problem}"
 
 
 def _unsupported(value: object, where: str) -> str | None:

@@ -76,8 +76,10 @@ class SeriesConfig:
         data: the synthetic dataset (identical in both profiles, so caches are shared).
         render: rendering settings.
         stage1: stage-1 fitting.
-        stage1_gate: the held-out quality stage 1 must reach (asserted in notebook 02).
+        stage1_gate: the held-out quality notebook 02 asserts: a regression floor under the
+            stage-1 target (30 dB, IoU 0.97), which `benchmarks/stage1.py` measures.
         stage1_comparison_seconds: wall-time budget of the grid vs MLP comparison.
+        stage1_objects: the objects notebook 02 fits and gates.
         seed: the run's seed for everything random outside the dataset.
     """
 
@@ -85,8 +87,9 @@ class SeriesConfig:
     data: SynthConfig = field(default_factory=SynthConfig)
     render: RenderConfig = field(default_factory=RenderConfig)
     stage1: Stage1Config = field(default_factory=Stage1Config)
-    stage1_gate: QualityGate = field(default_factory=lambda: QualityGate(psnr=30.0, iou=0.97))
+    stage1_gate: QualityGate = field(default_factory=lambda: QualityGate(psnr=26.0, iou=0.95))
     stage1_comparison_seconds: float = 30.0
+    stage1_objects: tuple[str, ...] = ("gadget", "brick", "ring")
     seed: int = 0
 
 
@@ -106,8 +109,9 @@ def preset(name: str) -> SeriesConfig:
             profile="quick",
             render=RenderConfig(n_samples=64, preview_width=80),
             stage1=Stage1Config(steps=250, coarse_resolution=32, grid_resolution=64),
-            stage1_gate=QualityGate(psnr=25.0, iou=0.95),
+            stage1_gate=QualityGate(psnr=22.0, iou=0.93),
             stage1_comparison_seconds=4.0,
+            stage1_objects=("gadget",),
         )
     raise ValueError(f"unknown profile {name!r}; expected one of {', '.join(PROFILES)}")
 

@@ -68,7 +68,7 @@ class Stage1Config:
     field: str = "grid"
     crop_size: int = 64
     steps: int = 700
-    max_seconds: float = 55.0
+    max_seconds: float = 120.0
     rays_per_step: int = 2048
     inside_fraction: float = 0.5
     n_samples: int = 48
@@ -199,7 +199,8 @@ def _optimizer(model: torch.nn.Module, config: Stage1Config) -> torch.optim.Opti
         groups = [{"params": list(model.parameters()), "lr": config.lr_head}]
     for group in groups:
         group["initial_lr"] = group["lr"]
-    return torch.optim.Adam(groups, betas=(0.9, 0.99))
+    # The fused kernel updates the dense grid several times faster than the default on a CPU.
+    return torch.optim.Adam(groups, betas=(0.9, 0.99), fused=True)
 
 
 def fit_stage1(

@@ -7,6 +7,7 @@ fitted in the anchor frame can render them.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,6 +47,18 @@ class PosedViews:
 
     def __len__(self) -> int:
         return self.images.shape[0]
+
+    def subset(self, index: list[int]) -> PosedViews:
+        """The views at the given positions (same anchor)."""
+        return dataclasses.replace(
+            self,
+            images=self.images[index],
+            masks=self.masks[index],
+            K=self.K[index],
+            world_to_camera=self.world_to_camera[index],
+            depths=None if self.depths is None else self.depths[index],
+            im_ids=[self.im_ids[i] for i in index],
+        )
 
 
 def load_views(

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import os
+from nerffeat_lite.errors import FileProblem
 
 __all__ = ["BopError"]
 
 
-class BopError(ValueError):
+class BopError(FileProblem):
     """A problem with a BOP dataset or results file, reported as ``"<path>: <problem>"``.
 
     The message is always one line, so a command line tool can print it as is (exit code 2, no
@@ -25,12 +25,3 @@ class BopError(ValueError):
         >>> str(BopError("data/train/000001/scene_camera.json", "missing file"))
         'data/train/000001/scene_camera.json: missing file'
     """
-
-    def __init__(self, path: str | os.PathLike[str], problem: str) -> None:
-        problem = " ".join(str(problem).split())
-        super().__init__(path, problem)
-        self.path = path
-        self.problem = problem
-
-    def __str__(self) -> str:
-        return f"{self.path}: {self.problem}"
