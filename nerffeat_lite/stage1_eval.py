@@ -14,8 +14,8 @@ import numpy as np
 import torch
 import trimesh
 
-from nerffeat_lite.bop import load_model_points
-from nerffeat_lite.mesh import chamfer_distance, extract_mesh
+from nerffeat_lite.bop import BopError
+from nerffeat_lite.mesh import chamfer_distance, extract_mesh, sample_surface
 from nerffeat_lite.render_image import RenderedImage, render_image
 from nerffeat_lite.stage1 import UNIT_BOX, Stage1Model
 from nerffeat_lite.views import PosedViews
@@ -142,8 +142,18 @@ def chamfer_to_model(
 ) -> dict[str, float]:
     """Chamfer distance (mm) between a mesh and the dataset's CAD model. Evaluation only.
 
-    Both surfaces are compared as point sets: points sampled on ``mesh`` against the model's
-    vertices (BOP models are densely tessellated; ours are subdivided).
+    Both surfaces are compared as ``n_points`` points drawn uniformly by area on each (vertices
+    alone would misjudge coarsely tessellated models such as a 12-triangle box).
+
+    Raises:
+        BopError: if ``models/obj_{obj_id:06d}.ply`` is missing or not a triangle mesh.
     """
-    points, _ = trimesh.sample.sample_surface(mesh, n_points, seed=seed)
-    return chamfer_distance(np.asarray(points), load_model_points(root, obj_id))
+    path = Path(root) / "models" / f"obj_{obj_id:06d}.ply"
+    if not path.is_file():
+        raise BopError(path, "missing file")
+    model = trimesh.load(path, force="mesh", process=False)
+    if not isinstance(model, trimesh.Trimesh) or len(model.faces) == 0:
+        raise BopError(path, "not a triangle mesh")
+    return chamfer_distance(
+        sample_surface(mesh, n_points, seed), sample_surface(model, n_points, seed + 1)
+    )

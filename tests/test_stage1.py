@@ -3,12 +3,12 @@ import dataclasses
 import pytest
 import torch
 
-from data_synth import SynthConfig, generate_dataset
+from data_synth import SynthConfig, generate_dataset, make_object
 from nerffeat_lite.cameras import project_points
 from nerffeat_lite.checkpoints import CheckpointError
 from nerffeat_lite.stage1 import Stage1Config, fit_stage1, pseudo_huber
 from nerffeat_lite.stage1_artifacts import load_stage1, save_stage1, stage1_cache_path, stage1_model
-from nerffeat_lite.stage1_eval import evaluate_stage1, render_views
+from nerffeat_lite.stage1_eval import chamfer_to_model, evaluate_stage1, render_views
 from nerffeat_lite.views import load_views
 
 TINY = Stage1Config(
@@ -124,3 +124,10 @@ def test_held_out_metrics_have_sane_ranges(dataset, views, fitted):
 def test_bad_configuration_is_rejected():
     with pytest.raises(ValueError, match="field must be"):
         Stage1Config(field="voxels")
+
+
+def test_chamfer_to_model_is_small_for_the_model_itself_and_grows_with_a_shift(dataset):
+    mesh = make_object("gadget").mesh.copy()
+    assert chamfer_to_model(mesh, dataset, 1)["mean"] < 1.0
+    mesh.apply_translation([30.0, 0.0, 0.0])
+    assert chamfer_to_model(mesh, dataset, 1)["mean"] > 5.0
