@@ -18,12 +18,12 @@ Example:
 from __future__ import annotations
 
 import os
-import uuid
 from collections import OrderedDict
 from pathlib import Path
 
 import torch
 
+from nerffeat_lite.atomic import atomic_write
 from nerffeat_lite.cache import cache_root
 from nerffeat_lite.errors import FileProblem
 
@@ -111,22 +111,8 @@ def save_checkpoint(path: str | os.PathLike[str], payload: dict) -> Path:
     if problem:
         raise CheckpointError(path, problem)
     path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
-    try:
-        with open(temporary, "xb") as handle:
-            torch.save({"format": FORMAT, "payload": payload}, handle)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
-    if os.name == "posix":  # make the rename itself durable
-        folder = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(folder)
-        finally:
-            os.close(folder)
+    with atomic_write(path, binary=True) as handle:
+        torch.save({"format": FORMAT, "payload": payload}, handle)
     return path
 
 

@@ -7,6 +7,8 @@ import math
 import os
 from pathlib import Path
 
+from nerffeat_lite.atomic import atomic_write
+
 __all__ = ["OUTPUT_ENV", "record_metrics"]
 
 OUTPUT_ENV = "NERFFEAT_OUTPUT"
@@ -32,7 +34,6 @@ def record_metrics(notebook: str, metrics: dict[str, float]) -> dict[str, float]
     if folder:
         path = Path(folder) / "metrics" / f"{notebook}.json"
         path.parent.mkdir(parents=True, exist_ok=True)
-        temporary = path.with_suffix(".json.tmp")
-        temporary.write_text(json.dumps(metrics, indent=2, sort_keys=True))
-        os.replace(temporary, path)
+        with atomic_write(path) as file:
+            file.write(json.dumps(metrics, indent=2, sort_keys=True))
     return metrics

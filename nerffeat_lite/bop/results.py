@@ -15,13 +15,13 @@ from __future__ import annotations
 
 import operator
 import os
-import uuid
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_write
 from .errors import BopError
 from .fields import check_rotation
 
@@ -141,16 +141,8 @@ def write_results_csv(path: str | os.PathLike[str], estimates: Iterable[PoseEsti
         rows.append(_format(estimate))
     if not path.parent.is_dir():
         raise BopError(path.parent, "missing folder")
-    temporary = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
-    try:
-        with open(temporary, "x", encoding="utf-8", newline="\n") as file:
-            file.write("\n".join(rows) + "\n")
-            file.flush()
-            os.fsync(file.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
+    with atomic_write(path) as file:
+        file.write("\n".join(rows) + "\n")
 
 
 def _numbers(path: Path, where: str, name: str, text: str, n: int) -> list[float]:
