@@ -48,7 +48,9 @@ class Stage1Config:
         crop_size: side of the square training crops, pixels.
         steps: optimisation steps; the learning-rate schedule and the upsampling follow them, so
             a run is reproducible.
-        max_seconds: wall-time cap: training stops early (recorded in the history) past it.
+        max_seconds: safety cap on wall time: training stops early past it (the history shows
+            how many steps ran). It is generous on purpose: a cap that bites makes results
+            depend on machine speed.
         rays_per_step: rays per step.
         inside_fraction: fraction of each batch drawn inside the masks.
         n_samples: samples per ray.
@@ -68,7 +70,7 @@ class Stage1Config:
     field: str = "grid"
     crop_size: int = 64
     steps: int = 700
-    max_seconds: float = 120.0
+    max_seconds: float = 600.0
     rays_per_step: int = 2048
     inside_fraction: float = 0.5
     n_samples: int = 48
