@@ -28,11 +28,17 @@ from nerffeat_lite.cameras import invert_pose
 from nerffeat_lite.crops import SquareCrop, crop_image, square_crop_around_mask
 from nerffeat_lite.pnp import PnPConfig, PnPResult, solve_pnp
 from nerffeat_lite.render_image import render_image
-from nerffeat_lite.stage1 import UNIT_BOX
+from nerffeat_lite.stage1 import UNIT_BOX, Stage1Model
 from nerffeat_lite.stage2 import Stage2Model
 from nerffeat_lite.stage2_eval import FeatureCloud
 
-__all__ = ["InferenceConfig", "PoseEstimator", "PosePrediction", "largest_component"]
+__all__ = [
+    "InferenceConfig",
+    "PoseEstimator",
+    "PosePrediction",
+    "largest_component",
+    "object_points",
+]
 
 
 @dataclass(frozen=True)
@@ -89,6 +95,16 @@ class PosePrediction:
     seconds: dict[str, float]
 
 
+def object_points(stage1: Stage1Model, normalised: torch.Tensor) -> np.ndarray:
+    """``(N, 3)`` points of the NeRF's normalised frame -> ``(N, 3)`` dataset object frame (mm).
+
+    Normalised -> anchor camera frame by the estimated bounds, then -> object frame by the anchor's
+    label: ``x_obj = T_0^-1 x_anchor``."""
+    anchor_points = torch.as_tensor(stage1.bounds.from_normalised(normalised.detach().double()))
+    object_from_anchor = invert_pose(stage1.anchor[None].double())[0]
+    return (anchor_points @ object_from_anchor[:3, :3].T + object_from_anchor[:3, 3]).numpy()
+
+
 def largest_component(mask: np.ndarray) -> np.ndarray:
     """The largest 8-connected component of a boolean mask (empty stays empty)."""
     count, labels, stats, _ = cv2.connectedComponentsWithStats(
@@ -115,12 +131,7 @@ class PoseEstimator:
         self.model = model
         self.config = config or InferenceConfig()
         self.crop_size = model.config.crop_size
-        stage1 = model.stage1
-        anchor_points = torch.as_tensor(stage1.bounds.from_normalised(cloud.points.double()))
-        object_from_anchor = invert_pose(stage1.anchor[None].double())[0]
-        self.cloud_points = (
-            anchor_points @ object_from_anchor[:3, :3].T + object_from_anchor[:3, 3]
-        ).numpy()
+        self.cloud_points = object_points(model.stage1, cloud.points)
         self.cloud_features = cloud.features.detach().float()
         model.cnn.eval()
 
@@ -177,12 +188,12 @@ class PoseEstimator:
             crop_mask = crop_mask & (logits > 0)
         seconds["cnn"], clock = time.perf_counter() - clock, time.perf_counter()
         rows, cols = torch.nonzero(crop_mask, as_tuple=True)
-        scores, best = (features[rows, cols] @ self.cloud_features.T).max(dim=-1)
+        scores, points = self.correspondences(features[rows, cols], logits[rows, cols])
         keep = torch.argsort(scores, descending=True)[
             : max(1, int(len(scores) * self.config.keep_fraction))
         ]
         pixels = torch.stack([cols, rows], dim=-1)[keep].double().numpy()
-        points = self.cloud_points[best[keep].numpy()]
+        points = points[keep.numpy()]
         seconds["matching"], clock = time.perf_counter() - clock, time.perf_counter()
         K_crop = crop.intrinsics(K)
         result: PnPResult = solve_pnp(points, pixels, K_crop, self.config.pnp)
@@ -209,6 +220,22 @@ class PoseEstimator:
             shift,
             seconds,
         )
+
+    def correspondences(
+        self, features: torch.Tensor, mask_logits: torch.Tensor
+    ) -> tuple[torch.Tensor, np.ndarray]:
+        """The 3D point of each masked pixel: the cloud point with the largest dot product.
+
+        Args:
+            features: ``(M, F)`` CNN features of the masked crop pixels.
+            mask_logits: ``(M,)`` their mask logits (unused here; the regression baseline
+                ranks by them).
+
+        Returns:
+            ``(M,)`` scores (higher is more confident) and ``(M, 3)`` object-frame points (mm).
+        """
+        scores, best = (features @ self.cloud_features.T).max(dim=-1)
+        return scores, self.cloud_points[best.numpy()]
 
     def _failure(self, mask, crop, matches, seconds, start) -> PosePrediction:
         seconds["total"] = time.perf_counter() - start

@@ -23,7 +23,7 @@ import torch
 import torch.nn.functional as F
 from tqdm.auto import tqdm
 
-from nerffeat_lite.augment import AugmentConfig, Augmenter, background_bank
+from nerffeat_lite.augment import AugmentConfig, AugmentedBatch, Augmenter, background_bank
 from nerffeat_lite.fields.siren import SirenField
 from nerffeat_lite.infonce import info_nce
 from nerffeat_lite.stage1 import Stage1Model
@@ -34,9 +34,11 @@ from nerffeat_lite.views import PosedViews
 __all__ = [
     "Stage2Config",
     "Stage2Model",
+    "TrainingBatches",
     "chance_loss",
     "fit_stage2",
     "sample_features",
+    "train_steps",
     "untrained_stage2",
 ]
 
@@ -196,6 +198,106 @@ def untrained_stage2(stage1: Stage1Model, config: Stage2Config, seed: int = 0) -
     return model
 
 
+class TrainingBatches:
+    """Augmented batches of training views, with the surface point behind each sampled pixel.
+
+    Shared by `fit_stage2` and the regression baseline (`nerffeat_lite.regression`), so both see
+    the same views, pixel draws and augmentations for a seed.
+
+    Args:
+        views: training views (crops at ``config.crop_size``).
+        surfaces: their `surface_maps`.
+        config: batch size, positives per image, augmentation, backgrounds.
+        seed: seed of the batches, pixel draws and augmentations.
+    """
+
+    def __init__(
+        self, views: PosedViews, surfaces: SurfaceMaps, config: Stage2Config, seed: int
+    ) -> None:
+        if views.images.shape[1] != config.crop_size:
+            raise ValueError(
+                f"views are {views.images.shape[1]} px crops but config.crop_size is "
+                f"{config.crop_size}"
+            )
+        if not surfaces.valid.flatten(1).any(1).all():
+            raise ValueError(
+                "a training view has no surface pixel: is stage 1 fitted to these views?"
+            )
+        self.surfaces, self.config = surfaces, config
+        self.pool = surfaces.pool()
+        self.generator = torch.Generator().manual_seed(seed)
+        self.augment = Augmenter(
+            config.augment, background_bank(config.backgrounds, config.crop_size, seed)
+        )
+        self.images = views.images.permute(0, 3, 1, 2).contiguous()
+        self.masks = views.masks
+        self.batch = min(config.batch_images, len(views))
+
+    def next(self) -> tuple[AugmentedBatch, torch.Tensor]:
+        """One batch: the augmented images, masks and pixels, and ``(B, P, 3)`` surface points
+        (normalised frame) behind the pixels."""
+        index = torch.randperm(len(self.images), generator=self.generator)[: self.batch]
+        rows, cols = _sample_pixels(
+            self.surfaces.valid[index], self.config.positives_per_image, self.generator
+        )
+        points = self.surfaces.points[index[:, None], rows, cols]
+        pixels = torch.stack([cols, rows], dim=-1).float()
+        return self.augment(self.images[index], self.masks[index], pixels), points
+
+    def negative_points(self, count: int) -> torch.Tensor:
+        """``(count, 3)`` surface points drawn from all training views."""
+        return self.pool[torch.randint(self.pool.shape[0], (count,), generator=self.generator)]
+
+
+def train_steps(
+    config: Stage2Config,
+    optimizer: torch.optim.Optimizer,
+    step_losses: Callable[[], dict[str, torch.Tensor]],
+    history: list[dict],
+    description: str,
+    progress: bool = True,
+    callback: Callable[[int], None] | None = None,
+    callback_every: int = 100,
+) -> None:
+    """The optimisation loop: learning-rate schedule, ``config.steps`` steps (or until
+    ``config.max_seconds``), history, progress bar and callbacks.
+
+    Args:
+        config: steps, schedule and time cap.
+        optimizer: parameter groups with their peak rate under ``"peak"``.
+        step_losses: computes one step's losses; ``"loss"`` is minimised, every entry is
+            recorded in the history.
+        history: the per-step records are appended here (``step``, ``seconds`` and the losses).
+        description: progress-bar label.
+        progress: show the progress bar.
+        callback: called as ``callback(step)`` every ``callback_every`` steps and at the end; its
+            time is excluded from the clock.
+        callback_every: steps between callbacks.
+    """
+    start = time.perf_counter()
+    bar = tqdm(total=config.steps, desc=description, disable=not progress)
+    for step in range(1, config.steps + 1):
+        if time.perf_counter() - start > config.max_seconds:
+            break
+        for group in optimizer.param_groups:
+            group["lr"] = group["peak"] * config.learning_rate_factor(step)
+        losses = step_losses()
+        optimizer.zero_grad(set_to_none=True)
+        losses["loss"].backward()
+        optimizer.step()
+        record = {name: value.item() for name, value in losses.items()}
+        history.append({"step": step, "seconds": time.perf_counter() - start, **record})
+        bar.update(1)
+        bar.set_postfix({name: f"{value:.3f}" for name, value in record.items() if name != "loss"})
+        if callback is not None and step % callback_every == 0:
+            paused = time.perf_counter()
+            callback(step)
+            start += time.perf_counter() - paused
+    bar.close()
+    if callback is not None and history:
+        callback(history[-1]["step"])
+
+
 def fit_stage2(
     stage1: Stage1Model,
     views: PosedViews,
@@ -226,70 +328,42 @@ def fit_stage2(
     Returns:
         The trained `Stage2Model`.
     """
-    if views.images.shape[1] != config.crop_size:
-        raise ValueError(
-            f"views are {views.images.shape[1]} px crops but config.crop_size is {config.crop_size}"
-        )
     torch.manual_seed(seed)
-    generator = torch.Generator().manual_seed(seed)
     stage1.field.requires_grad_(False)
     surfaces = (
         surfaces if surfaces is not None else surface_maps(stage1, views, config.surface_samples)
     )
-    if not surfaces.valid.flatten(1).any(1).all():
-        raise ValueError("a training view has no surface pixel: is stage 1 fitted to these views?")
-    pool = surfaces.pool()
     model = _initial_model(stage1, config)
     optimizer = _optimizer(model)
-    augment = Augmenter(config.augment, background_bank(config.backgrounds, config.crop_size, seed))
-    images = views.images.permute(0, 3, 1, 2).contiguous()
-    batch = min(config.batch_images, len(views))
-    start = time.perf_counter()
-    bar = tqdm(total=config.steps, desc="stage 2", disable=not progress)
-    for step in range(1, config.steps + 1):
-        if time.perf_counter() - start > config.max_seconds:
-            break
-        for group in optimizer.param_groups:
-            group["lr"] = group["peak"] * config.learning_rate_factor(step)
-        index = torch.randperm(len(views), generator=generator)[:batch]
-        rows, cols = _sample_pixels(surfaces.valid[index], config.positives_per_image, generator)
-        points = surfaces.points[index[:, None], rows, cols]  # (B, P, 3)
-        pixels = torch.stack([cols, rows], dim=-1).float()
-        augmented = augment(images[index], views.masks[index], pixels)
+    batches = TrainingBatches(views, surfaces, config, seed)
+
+    def step_losses() -> dict[str, torch.Tensor]:
+        augmented, points = batches.next()
         features, mask_logits = model.cnn(augmented.images)
         queries = sample_features(features, augmented.pixels)
         keys = model.feature_field(points)
         keys = keys + config.key_noise * torch.randn_like(keys)
-        negative_points = pool[
-            torch.randint(pool.shape[0], (config.negatives,), generator=generator)
-        ]
-        negatives = model.feature_field(negative_points)
+        negatives = model.feature_field(batches.negative_points(config.negatives))
         contrastive = info_nce(queries, keys, negatives, weights=augmented.visible.float())
         mask_loss = F.binary_cross_entropy_with_logits(mask_logits, augmented.masks.float())
         loss = contrastive + config.mask_weight * mask_loss
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
-        model.history.append(
-            {
-                "step": step,
-                "seconds": time.perf_counter() - start,
-                "loss": loss.item(),
-                "contrastive": contrastive.item(),
-                "mask": mask_loss.item(),
-            }
-        )
-        bar.update(1)
-        bar.set_postfix(nce=f"{contrastive.item():.3f}", mask=f"{mask_loss.item():.3f}")
-        if callback is not None and step % callback_every == 0:
-            paused = time.perf_counter()
-            callback(step, model)
-            start += time.perf_counter() - paused
-    bar.close()
+        return {"loss": loss, "contrastive": contrastive, "mask": mask_loss}
+
+    def on_step(step: int) -> None:
+        callback(step, model)
+
+    train_steps(
+        config,
+        optimizer,
+        step_losses,
+        model.history,
+        "stage 2",
+        progress,
+        on_step if callback is not None else None,
+        callback_every,
+    )
     model.cnn.eval()
     model.feature_field.eval()
-    if callback is not None:
-        callback(model.history[-1]["step"], model)
     return model
 
 

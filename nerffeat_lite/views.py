@@ -8,6 +8,7 @@ fitted in the anchor frame can render them.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -72,6 +73,7 @@ def load_views(
     min_visib_fract: float = 0.0,
     margin: float = 1.2,
     segment: bool = True,
+    mask_transform: Callable[[np.ndarray, int], np.ndarray] | None = None,
 ) -> PosedViews:
     """Read, validate and crop the views of one object from a BOP split.
 
@@ -88,6 +90,9 @@ def load_views(
         margin: crop side over the mask box's longer side.
         segment: zero the image outside the mask (stage 1 and stage-2 training); False keeps
             the background, as a CNN sees a test image.
+        mask_transform: applied to each full-size visible mask as ``mask_transform(mask, im_id)``
+            before anything uses it (crop box, segmentation, mask labels), e.g. the segmentation
+            errors of `nerffeat_lite.mask_errors`.
 
     Returns:
         `PosedViews`. Raises `nerffeat_lite.bop.BopError` for bad input files.
@@ -103,6 +108,8 @@ def load_views(
     images, masks, intrinsics, depths = [], [], [], []
     for frame in frames:
         mask = load_mask(frame.mask_visib_path)
+        if mask_transform is not None:
+            mask = mask_transform(mask, frame.im_id)
         if not mask.any():
             raise BopError(frame.mask_visib_path, "mask is empty: the object is not visible")
         crop = square_crop_around_mask(mask, size=crop_size, margin=margin)

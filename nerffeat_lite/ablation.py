@@ -1,0 +1,252 @@
+"""Experiments as table rows: one call trains a configuration of the pipeline and scores it.
+
+An `AblationRow` names what differs from the series' pipeline (object, method, training views,
+mask errors, batch size); `run_row` fits stage 1 and stage 2 (or the regression baseline) for it,
+estimates the pose of every test image with RGB and with RGB-D, and returns the recalls. Results
+are cached as JSON under the cache root, keyed by the row, the series configuration and the code
+version, so that a notebook re-run reads them back and a user can add a row by adding one line.
+
+`run_rows` runs the missing rows in worker processes (one torch thread each): on a 2-core machine
+two one-thread trainings finish sooner than the same trainings one after another with two threads.
+Figures therefore differ slightly from an in-process run (threads change float summation order).
+
+The row with no change from the pipeline reuses the cached models of notebooks 03 and 04.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import multiprocessing
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from tqdm.auto import tqdm
+
+import data_synth
+import nerffeat_lite
+from data_synth import make_object
+from nerffeat_lite.atomic import atomic_write
+from nerffeat_lite.cache import cache_root, code_version, synthetic_dataset
+from nerffeat_lite.config import SeriesConfig
+from nerffeat_lite.inference import PoseEstimator
+from nerffeat_lite.mask_errors import MASK_ERRORS, degrade_mask
+from nerffeat_lite.pose_eval import evaluate_poses
+from nerffeat_lite.regression import RegressionEstimator, fit_regression
+from nerffeat_lite.stage1 import fit_stage1
+from nerffeat_lite.stage2 import fit_stage2
+from nerffeat_lite.stage2_artifacts import stage2_model
+from nerffeat_lite.stage2_eval import feature_cloud
+from nerffeat_lite.surface import surface_maps
+from nerffeat_lite.views import PosedViews, load_views
+
+__all__ = ["METHODS", "AblationRow", "evenly_spaced", "run_row", "run_rows"]
+
+METHODS = ("nerffeat", "regression")
+
+
+@dataclass(frozen=True)
+class AblationRow:
+    """What one experiment changes (None / the defaults: the series' pipeline).
+
+    Attributes:
+        object: data_synth object name.
+        method: ``"nerffeat"`` (contrastive features) or ``"regression"`` (the NeRF-Pose style
+            baseline, `nerffeat_lite.regression`).
+        train_views: number of training views, evenly spaced over the split and always including
+            the anchor (the first); None uses all.
+        masks: ``"gt"`` or a segmentation error of `nerffeat_lite.mask_errors`, applied to every
+            training mask (stage 1 and stage 2).
+        mask_radius: the error's radius in pixels of the full image.
+        batch_images: stage-2 images per step; None keeps the profile's.
+    """
+
+    object: str = "gadget"
+    method: str = "nerffeat"
+    train_views: int | None = None
+    masks: str = "gt"
+    mask_radius: int = 2
+    batch_images: int | None = None
+
+    def __post_init__(self) -> None:
+        make_object(self.object)  # raises for an unknown name
+        if self.method not in METHODS:
+            raise ValueError(f"unknown method {self.method!r}; expected one of {METHODS}")
+        if self.masks != "gt" and self.masks not in MASK_ERRORS:
+            raise ValueError(f"unknown masks {self.masks!r}; expected 'gt' or one of {MASK_ERRORS}")
+        if self.train_views is not None and self.train_views < 2:
+            raise ValueError(f"train_views must be >= 2 or None, got {self.train_views}")
+        if self.batch_images is not None and self.batch_images < 1:
+            raise ValueError(f"batch_images must be >= 1 or None, got {self.batch_images}")
+
+    @property
+    def is_pipeline(self) -> bool:
+        """Whether this row changes nothing in the series' training (its models are cached)."""
+        return (
+            self.method == "nerffeat"
+            and self.train_views is None
+            and self.masks == "gt"
+            and self.batch_images is None
+        )
+
+    def label(self) -> str:
+        """Short description for tables, e.g. ``"gadget, 12 views, eroded masks"``."""
+        parts = [self.object]
+        if self.method != "nerffeat":
+            parts.append(self.method)
+        if self.train_views is not None:
+            parts.append(f"{self.train_views} views")
+        if self.masks != "gt":
+            parts.append(f"{self.masks} masks ({self.mask_radius} px)")
+        if self.batch_images is not None:
+            parts.append(f"batch {self.batch_images}")
+        return ", ".join(parts)
+
+
+def evenly_spaced(total: int, count: int) -> list[int]:
+    """``count`` indices in ``range(total)`` spread evenly, starting at 0 (the anchor)."""
+    if not 1 <= count <= total:
+        raise ValueError(f"need 1 <= count <= total, got count {count}, total {total}")
+    return sorted({round(k * total / count) for k in range(count)})
+
+
+def _cache_path(row: AblationRow, config: SeriesConfig) -> Path:
+    payload = json.dumps(
+        {
+            "row": dataclasses.asdict(row),
+            "config": dataclasses.asdict(config),
+            "code": code_version(nerffeat_lite, data_synth),
+        },
+        sort_keys=True,
+        default=str,
+    )
+    return cache_root() / "ablations" / f"{hashlib.sha256(payload.encode()).hexdigest()[:16]}.json"
+
+
+def _training_views(
+    root: Path, obj_id: int, row: AblationRow, crop_size: int, segment: bool, seed: int
+) -> PosedViews:
+    transform = None
+    if row.masks != "gt":
+
+        def transform(mask, im_id):
+            return degrade_mask(mask, row.masks, radius=row.mask_radius, seed=seed + im_id)
+
+    views = load_views(root, obj_id, crop_size, segment=segment, mask_transform=transform)
+    if row.train_views is not None:
+        views = views.subset(evenly_spaced(len(views), min(row.train_views, len(views))))
+    return views
+
+
+def _train(row: AblationRow, config: SeriesConfig, root: Path, obj_id: int, progress: bool):
+    """The row's estimator and its training seconds."""
+    seed = config.seed
+    stage2_config = config.stage2
+    if row.batch_images is not None:
+        stage2_config = dataclasses.replace(stage2_config, batch_images=row.batch_images)
+    if row.is_pipeline:
+        model, _ = stage2_model(root, obj_id, config.stage1, stage2_config, seed, progress)
+        stage1 = model.stage1
+        seconds = {"stage1": stage1.history[-1]["seconds"], "stage2": model.history[-1]["seconds"]}
+    else:
+        stage1_views = _training_views(root, obj_id, row, config.stage1.crop_size, True, seed)
+        stage1 = fit_stage1(stage1_views, config.stage1, seed=seed, progress=progress)
+        seconds = {"stage1": stage1.history[-1]["seconds"]}
+    views = _training_views(root, obj_id, row, stage2_config.crop_size, False, seed)
+    surfaces = surface_maps(stage1, views, stage2_config.surface_samples)
+    if row.method == "regression":
+        baseline = fit_regression(stage1, views, stage2_config, seed=seed, progress=progress)
+        seconds["stage2"] = baseline.history[-1]["seconds"]
+        return RegressionEstimator(baseline, config.inference), seconds
+    if not row.is_pipeline:
+        model = fit_stage2(
+            stage1, views, stage2_config, seed=seed, progress=progress, surfaces=surfaces
+        )
+        seconds["stage2"] = model.history[-1]["seconds"]
+    cloud = feature_cloud(model, surfaces, config.inference.cloud_spacing)
+    return PoseEstimator(model, cloud, config.inference), seconds
+
+
+def run_row(row: AblationRow, config: SeriesConfig, progress: bool = True) -> dict:
+    """Train and score one row (or read its cached result).
+
+    Args:
+        row: the experiment.
+        config: the series configuration (profile) it varies.
+        progress: show progress bars.
+
+    Returns:
+        ``{"row": ..., "label": ..., "seconds": {"stage1", "stage2"}, "poses": {variant: {part:
+        summary}}}`` with variants ``rgb`` (predicted mask) and ``rgbd``, parts ``clean``,
+        ``occluded`` and ``all``, each `nerffeat_lite.metrics.summarise`'s dict.
+    """
+    path = _cache_path(row, config)
+    if path.exists():
+        return json.loads(path.read_text())
+    root = synthetic_dataset(config.data, progress=progress)
+    obj_id = make_object(row.object).obj_id
+    start = time.perf_counter()
+    estimator, seconds = _train(row, config, root, obj_id, progress)
+    poses = {
+        variant: evaluate_poses(estimator, root, obj_id, depth=depth, progress=progress).summary
+        for variant, depth in (("rgb", False), ("rgbd", True))
+    }
+    result = {
+        "row": dataclasses.asdict(row),
+        "label": row.label(),
+        "seconds": {**seconds, "total": time.perf_counter() - start},
+        "poses": poses,
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(path) as handle:
+        json.dump(result, handle, indent=1)
+    return result
+
+
+def _one_thread() -> None:
+    torch.set_num_threads(1)
+
+
+def run_rows(
+    rows: list[AblationRow], config: SeriesConfig, workers: int = 2, progress: bool = True
+) -> list[dict]:
+    """`run_row` for every row, cached rows read back, missing ones run ``workers`` at a time.
+
+    Args:
+        rows: the experiments.
+        config: the series configuration.
+        workers: worker processes (one torch thread each); 1 runs the rows here, one by one.
+        progress: show a progress bar over the rows.
+
+    Returns:
+        One result per row, in order.
+    """
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    results: dict[int, dict] = {}
+    missing = []
+    for k, row in enumerate(rows):
+        path = _cache_path(row, config)
+        if path.exists():
+            results[k] = json.loads(path.read_text())
+        else:
+            missing.append(k)
+    bar = tqdm(total=len(rows), initial=len(results), desc="ablation rows", disable=not progress)
+    synthetic_dataset(config.data, progress=progress)  # generated once, before the workers
+    if workers == 1 or len(missing) <= 1:
+        for k in missing:
+            results[k] = run_row(rows[k], config, progress=False)
+            bar.update(1)
+    else:
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(workers, mp_context=context, initializer=_one_thread) as pool:
+            futures = {pool.submit(run_row, rows[k], config, False): k for k in missing}
+            for future in as_completed(futures):
+                results[futures[future]] = future.result()
+                bar.update(1)
+    bar.close()
+    return [results[k] for k in range(len(rows))]

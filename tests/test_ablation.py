@@ -1,0 +1,86 @@
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from data_synth import make_object
+from nerffeat_lite.ablation import (
+    AblationRow,
+    _cache_path,
+    _training_views,
+    evenly_spaced,
+    run_row,
+    run_rows,
+)
+from nerffeat_lite.cache import synthetic_dataset
+
+
+@pytest.fixture()
+def series(tiny_series, monkeypatch):
+    config, cache = tiny_series
+    monkeypatch.setenv("NERFFEAT_CACHE", str(cache))
+    return config
+
+
+def test_evenly_spaced_keeps_the_anchor_and_spreads():
+    assert evenly_spaced(60, 12) == list(range(0, 60, 5))
+    assert evenly_spaced(5, 5) == [0, 1, 2, 3, 4]
+    with pytest.raises(ValueError):
+        evenly_spaced(5, 6)
+
+
+def test_rows_validate_and_label():
+    assert AblationRow().is_pipeline
+    row = AblationRow(train_views=12, masks="eroded")
+    assert not row.is_pipeline
+    assert row.label() == "gadget, 12 views, eroded masks (2 px)"
+    for bad in ({"method": "dino"}, {"masks": "sam"}, {"train_views": 1}, {"object": "teapot"}):
+        with pytest.raises(ValueError):
+            AblationRow(**bad)
+
+
+def test_training_views_follow_the_row(series):
+    root = synthetic_dataset(series.data, progress=False)
+    obj_id = make_object("gadget").obj_id
+    plain = _training_views(root, obj_id, AblationRow(), 20, False, 0)
+    fewer = _training_views(root, obj_id, AblationRow(train_views=4), 20, False, 0)
+    assert len(plain) == 12 and fewer.im_ids == [plain.im_ids[k] for k in (0, 3, 6, 9)]
+    assert np.array_equal(fewer.world_to_camera[0], plain.world_to_camera[0])  # the anchor
+    eroded = _training_views(root, obj_id, AblationRow(masks="eroded"), 20, False, 0)
+    dilated = _training_views(root, obj_id, AblationRow(masks="dilated"), 20, False, 0)
+    # Crops are cut around the degraded masks, so compare areas relative to the crop.
+    assert eroded.masks.float().mean() < plain.masks.float().mean() < dilated.masks.float().mean()
+
+
+def test_a_row_runs_caches_and_its_numbers_come_from_the_run(series):
+    row = AblationRow(train_views=6)
+    result = run_row(row, series, progress=False)
+    path = _cache_path(row, series)
+    assert json.loads(path.read_text()) == result
+    assert result["label"] == row.label()
+    for variant in ("rgb", "rgbd"):
+        parts = result["poses"][variant]
+        assert parts["clean"]["count"] == 3 and parts["occluded"]["count"] == 1
+        for summary in parts.values():
+            assert 0.0 <= summary["adds_recall"] <= 1.0
+    assert result["seconds"]["stage1"] > 0 and result["seconds"]["stage2"] > 0
+    # Computed, not stored: without the cache the same seed gives the same numbers again.
+    path.unlink()
+    again = run_row(row, series, progress=False)
+    assert again["poses"] == result["poses"]
+    # Another configuration is another cache entry.
+    other = dataclasses.replace(series, seed=1)
+    assert _cache_path(row, other) != path
+
+
+def test_run_rows_in_two_workers_gives_one_result_per_row(series):
+    rows = [
+        AblationRow(object="brick", method="regression", train_views=6),
+        AblationRow(object="brick", train_views=6, batch_images=1),
+    ]
+    results = run_rows(rows, series, workers=2, progress=False)
+    assert [r["label"] for r in results] == [r.label() for r in rows]
+    assert all(_cache_path(r, series).exists() for r in rows)
+    # A second call reads the cache (same values, no training).
+    assert run_rows(rows, series, workers=2, progress=False) == results

@@ -1,0 +1,73 @@
+import numpy as np
+import pytest
+
+from data_synth import make_object
+from nerffeat_lite.bop import BopDataset, load_models_info
+from nerffeat_lite.cache import synthetic_dataset
+from nerffeat_lite.inference import PosePrediction
+from nerffeat_lite.pose_eval import evaluate_poses
+
+
+class _Oracle:
+    """Returns the ground-truth pose of each image (looked up by its intrinsics and size), or a
+    pose shifted by ``offset_mm`` along x, and records what it was given."""
+
+    def __init__(self, frames, offset_mm=0.0, fail=False):
+        self.poses = [f.T_m2c for f in frames]
+        self.Ks = [f.K for f in frames]
+        self.offset_mm, self.fail, self.calls, self.count = offset_mm, fail, [], 0
+
+    def predict(self, rgb, K, mask=None, depth_mm=None):
+        self.calls.append((mask is not None, depth_mm is not None))
+        pose = self.poses[self.count].copy()
+        assert np.allclose(K, self.Ks[self.count])
+        self.count += 1
+        pose[0, 3] += self.offset_mm
+        if self.fail:
+            pose = np.full((4, 4), np.nan)
+        empty = np.zeros((0, 2))
+        return PosePrediction(
+            not self.fail, pose, 1.0, None, mask, empty, np.zeros((0, 3)), empty, 0.0, {}
+        )
+
+
+@pytest.fixture(scope="module")
+def dataset(tiny_series):
+    config, cache = tiny_series
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("NERFFEAT_CACHE", str(cache))
+        root = synthetic_dataset(config.data, progress=False)
+    obj_id = make_object("gadget").obj_id
+    return root, obj_id, BopDataset(root, "test").frames(obj_id=obj_id)
+
+
+def test_true_poses_score_one_and_parts_split_by_visibility(dataset):
+    root, obj_id, frames = dataset
+    evaluation = evaluate_poses(_Oracle(frames), root, obj_id, progress=False)
+    assert evaluation.summary["all"]["add_recall"] == 1.0
+    assert evaluation.summary["all"]["ar"] == 1.0
+    assert evaluation.summary["clean"]["count"] == 3
+    assert evaluation.summary["occluded"]["count"] == 1
+    assert [e.add for e in evaluation.errors] == pytest.approx([0.0] * 4, abs=1e-6)
+
+
+def test_a_shift_of_a_fifth_diameter_fails_add_and_misses_count(dataset):
+    root, obj_id, frames = dataset
+    offset = 0.2 * load_models_info(root)[obj_id].diameter
+    shifted = evaluate_poses(_Oracle(frames, offset_mm=offset), root, obj_id, progress=False)
+    # A pure translation error: ADD equals it exactly at every image, twice the 0.1 d threshold.
+    assert [e.add for e in shifted.errors] == pytest.approx([offset] * 4)
+    assert shifted.summary["all"]["add_recall"] == 0.0
+    missed = evaluate_poses(_Oracle(frames, fail=True), root, obj_id, progress=False)
+    assert missed.summary["all"]["add_recall"] == 0.0
+    assert all(np.isinf(e.add) for e in missed.errors)
+
+
+def test_the_variant_decides_what_the_estimator_sees(dataset):
+    root, obj_id, frames = dataset
+    oracle = _Oracle(frames)
+    evaluate_poses(oracle, root, obj_id, gt_mask=True, depth=True, progress=False)
+    assert oracle.calls == [(True, True)] * 4
+    oracle = _Oracle(frames)
+    evaluate_poses(oracle, root, obj_id, progress=False)
+    assert oracle.calls == [(False, False)] * 4
