@@ -1,7 +1,8 @@
 """Experiments as table rows: one call trains a configuration of the pipeline and scores it.
 
 An `AblationRow` names what differs from the series' pipeline (object, method, training views,
-mask errors, batch size); `run_row` fits stage 1 and stage 2 (or the regression baseline) for it,
+mask errors, batch size, one or two stages); `run_row` fits stage 1 and stage 2 (or the regression
+baseline, or the one-stage joint training) for it,
 estimates the pose of every test image with RGB and with RGB-D, and returns the recalls. Results
 are cached as JSON under the cache root, keyed by the row, the series configuration and the code
 version, so that a notebook re-run reads them back and a user can add a row by adding one line.
@@ -10,7 +11,8 @@ version, so that a notebook re-run reads them back and a user can add a row by a
 two one-thread trainings finish sooner than the same trainings one after another with two threads.
 Figures therefore differ slightly from an in-process run (threads change float summation order).
 
-The row with no change from the pipeline reuses the cached models of notebooks 03 and 04.
+Rows that train on the pipeline's data (all views, ground-truth masks) reuse its cached stage 1,
+and the row with no change at all its cached stage 2 (notebooks 03 and 04).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import torch
 from tqdm.auto import tqdm
 
@@ -35,18 +38,23 @@ from nerffeat_lite.cache import cache_root, code_version, synthetic_dataset
 from nerffeat_lite.config import SeriesConfig
 from nerffeat_lite.inference import PoseEstimator
 from nerffeat_lite.mask_errors import MASK_ERRORS, degrade_mask
+from nerffeat_lite.one_stage import fit_one_stage
 from nerffeat_lite.pose_eval import evaluate_poses
 from nerffeat_lite.regression import RegressionEstimator, fit_regression
 from nerffeat_lite.stage1 import fit_stage1
+from nerffeat_lite.stage1_artifacts import stage1_model
 from nerffeat_lite.stage2 import fit_stage2
 from nerffeat_lite.stage2_artifacts import stage2_model
 from nerffeat_lite.stage2_eval import feature_cloud
 from nerffeat_lite.surface import surface_maps
+from nerffeat_lite.symmetry_bias import evaluation_consistency
 from nerffeat_lite.views import PosedViews, load_views
 
 __all__ = ["METHODS", "AblationRow", "evenly_spaced", "run_row", "run_rows"]
 
 METHODS = ("nerffeat", "regression")
+VARIANTS = (("rgb", False, False), ("rgb_gt_mask", True, False), ("rgbd", False, True))
+"""Inference variants of every row: ``(name, dataset's visible mask, sensor depth)``."""
 
 
 @dataclass(frozen=True)
@@ -63,6 +71,8 @@ class AblationRow:
             training mask (stage 1 and stage 2).
         mask_radius: the error's radius in pixels of the full image.
         batch_images: stage-2 images per step; None keeps the profile's.
+        stages: 2 (geometry first, then features with it frozen: the pipeline) or 1 (all
+            trained together from scratch, `nerffeat_lite.one_stage`).
     """
 
     object: str = "gadget"
@@ -71,6 +81,7 @@ class AblationRow:
     masks: str = "gt"
     mask_radius: int = 2
     batch_images: int | None = None
+    stages: int = 2
 
     def __post_init__(self) -> None:
         make_object(self.object)  # raises for an unknown name
@@ -82,6 +93,8 @@ class AblationRow:
             raise ValueError(f"train_views must be >= 2 or None, got {self.train_views}")
         if self.batch_images is not None and self.batch_images < 1:
             raise ValueError(f"batch_images must be >= 1 or None, got {self.batch_images}")
+        if self.stages not in (1, 2) or (self.stages == 1 and self.method != "nerffeat"):
+            raise ValueError(f"stages must be 1 (NeRF-Feat only) or 2, got {self.stages}")
 
     @property
     def is_pipeline(self) -> bool:
@@ -91,6 +104,7 @@ class AblationRow:
             and self.train_views is None
             and self.masks == "gt"
             and self.batch_images is None
+            and self.stages == 2
         )
 
     def label(self) -> str:
@@ -104,6 +118,8 @@ class AblationRow:
             parts.append(f"{self.masks} masks ({self.mask_radius} px)")
         if self.batch_images is not None:
             parts.append(f"batch {self.batch_images}")
+        if self.stages == 1:
+            parts.append("one stage")
         return ", ".join(parts)
 
 
@@ -142,31 +158,44 @@ def _training_views(
     return views
 
 
+def _stage1(row: AblationRow, config: SeriesConfig, root: Path, obj_id: int, progress: bool):
+    if _uses_pipeline_data(row):
+        return stage1_model(root, obj_id, config.stage1, config.seed, progress)[0]
+    views = _training_views(root, obj_id, row, config.stage1.crop_size, True, config.seed)
+    return fit_stage1(views, config.stage1, seed=config.seed, progress=progress)
+
+
 def _train(row: AblationRow, config: SeriesConfig, root: Path, obj_id: int, progress: bool):
-    """The row's estimator and its training seconds."""
+    """The row's estimator and its training seconds (``stage1``, ``stage2``)."""
     seed = config.seed
     stage2_config = config.stage2
     if row.batch_images is not None:
         stage2_config = dataclasses.replace(stage2_config, batch_images=row.batch_images)
-    if row.is_pipeline:
-        model, _ = stage2_model(root, obj_id, config.stage1, stage2_config, seed, progress)
-        stage1 = model.stage1
-        seconds = {"stage1": stage1.history[-1]["seconds"], "stage2": model.history[-1]["seconds"]}
-    else:
-        stage1_views = _training_views(root, obj_id, row, config.stage1.crop_size, True, seed)
-        stage1 = fit_stage1(stage1_views, config.stage1, seed=seed, progress=progress)
-        seconds = {"stage1": stage1.history[-1]["seconds"]}
     views = _training_views(root, obj_id, row, stage2_config.crop_size, False, seed)
-    surfaces = surface_maps(stage1, views, stage2_config.surface_samples)
-    if row.method == "regression":
-        baseline = fit_regression(stage1, views, stage2_config, seed=seed, progress=progress)
-        seconds["stage2"] = baseline.history[-1]["seconds"]
-        return RegressionEstimator(baseline, config.inference), seconds
-    if not row.is_pipeline:
-        model = fit_stage2(
-            stage1, views, stage2_config, seed=seed, progress=progress, surfaces=surfaces
+    surfaces = None
+    if row.stages == 1:
+        stage1_views = _training_views(root, obj_id, row, config.stage1.crop_size, True, seed)
+        model = fit_one_stage(
+            stage1_views, views, config.stage1, stage2_config, seed=seed, progress=progress
         )
-        seconds["stage2"] = model.history[-1]["seconds"]
+        # One joint run: its time is counted once, as stage 2's.
+        seconds = {"stage1": 0.0, "stage2": model.history[-1]["seconds"]}
+    elif row.is_pipeline:
+        model, _ = stage2_model(root, obj_id, config.stage1, stage2_config, seed, progress)
+        seconds = {
+            "stage1": model.stage1.history[-1]["seconds"],
+            "stage2": model.history[-1]["seconds"],
+        }
+    else:
+        stage1 = _stage1(row, config, root, obj_id, progress)
+        surfaces = surface_maps(stage1, views, stage2_config.surface_samples)
+        train = fit_regression if row.method == "regression" else fit_stage2
+        model = train(stage1, views, stage2_config, seed=seed, progress=progress, surfaces=surfaces)
+        seconds = {"stage1": stage1.history[-1]["seconds"], "stage2": model.history[-1]["seconds"]}
+        if row.method == "regression":
+            return RegressionEstimator(model, config.inference), seconds
+    if surfaces is None:
+        surfaces = surface_maps(model.stage1, views, stage2_config.surface_samples)
     cloud = feature_cloud(model, surfaces, config.inference.cloud_spacing)
     return PoseEstimator(model, cloud, config.inference), seconds
 
@@ -180,9 +209,12 @@ def run_row(row: AblationRow, config: SeriesConfig, progress: bool = True) -> di
         progress: show progress bars.
 
     Returns:
-        ``{"row": ..., "label": ..., "seconds": {"stage1", "stage2"}, "poses": {variant: {part:
-        summary}}}`` with variants ``rgb`` (predicted mask) and ``rgbd``, parts ``clean``,
-        ``occluded`` and ``all``, each `nerffeat_lite.metrics.summarise`'s dict.
+        ``{"row": ..., "label": ..., "seconds": {"stage1", "stage2", "total"}, "poses": {variant:
+        {part: summary}}, "consistency": {"identity", "any", "single"}}``: the `VARIANTS` ``rgb``
+        (predicted mask), ``rgb_gt_mask`` and ``rgbd`` (predicted mask), parts ``clean``,
+        ``occluded`` and ``all``, each
+        `nerffeat_lite.metrics.summarise`'s dict; ``consistency`` is the mean over the clean
+        views of `nerffeat_lite.symmetry_bias.symmetry_consistency` (RGB).
     """
     path = _cache_path(row, config)
     if path.exists():
@@ -191,20 +223,36 @@ def run_row(row: AblationRow, config: SeriesConfig, progress: bool = True) -> di
     obj_id = make_object(row.object).obj_id
     start = time.perf_counter()
     estimator, seconds = _train(row, config, root, obj_id, progress)
-    poses = {
-        variant: evaluate_poses(estimator, root, obj_id, depth=depth, progress=progress).summary
-        for variant, depth in (("rgb", False), ("rgbd", True))
+    evaluations = {
+        variant: evaluate_poses(
+            estimator, root, obj_id, gt_mask=gt_mask, depth=depth, progress=progress
+        )
+        for variant, gt_mask, depth in VARIANTS
     }
+    consistency = evaluation_consistency(evaluations["rgb"], root, obj_id)
     result = {
         "row": dataclasses.asdict(row),
         "label": row.label(),
         "seconds": {**seconds, "total": time.perf_counter() - start},
-        "poses": poses,
+        "poses": {variant: e.summary for variant, e in evaluations.items()},
+        "consistency": {
+            name: float(np.mean([getattr(c, name) for c in consistency]))
+            for name in ("identity", "any", "single")
+        },
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_write(path) as handle:
         json.dump(result, handle, indent=1)
     return result
+
+
+def _uses_pipeline_data(row: AblationRow) -> bool:
+    return row.train_views is None and row.masks == "gt" and row.stages == 2
+
+
+def _cached_stage1(name: str, config: SeriesConfig) -> None:
+    root = synthetic_dataset(config.data, progress=False)
+    stage1_model(root, make_object(name).obj_id, config.stage1, config.seed, progress=False)
 
 
 def _one_thread() -> None:
@@ -244,6 +292,11 @@ def run_rows(
     else:
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(workers, mp_context=context, initializer=_one_thread) as pool:
+            # Rows on the pipeline's data share their object's cached stage 1: fit each missing
+            # one first, so that two rows of one object do not both fit it at the same time.
+            shared = sorted({rows[k].object for k in missing if _uses_pipeline_data(rows[k])})
+            for future in [pool.submit(_cached_stage1, name, config) for name in shared]:
+                future.result()
             futures = {pool.submit(run_row, rows[k], config, False): k for k in missing}
             for future in as_completed(futures):
                 results[futures[future]] = future.result()

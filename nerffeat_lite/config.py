@@ -99,6 +99,20 @@ class PoseGate:
 
 
 @dataclass(frozen=True)
+class RecallGate:
+    """A pose recall a notebook asserts.
+
+    Attributes:
+        adds_clean: minimum ADD-S recall (0.1 d) on clean test views, predicted masks (None:
+            not gated, for a profile whose stage 2 is too short to find masks).
+        adds_clean_gt_mask: minimum ADD-S recall on clean test views with the dataset's masks.
+    """
+
+    adds_clean: float | None
+    adds_clean_gt_mask: float
+
+
+@dataclass(frozen=True)
 class SeriesConfig:
     """Everything one run of the series depends on.
 
@@ -118,6 +132,12 @@ class SeriesConfig:
         inference: pose inference (notebook 04, the command line).
         inference_gate: the recalls notebook 04 asserts: a regression floor under the targets
             (ADD 0.95 clean, 0.70 occluded) that `benchmarks/inference.py` measures.
+        symmetry_objects: the symmetric objects notebook 05 trains.
+        symmetry_gate: the recalls notebook 05 asserts for them (a floor under the target,
+            ADD-S 0.90 on clean views with predicted masks).
+        ablation_views: training-view counts of notebook 06's rows.
+        ablation_mask_errors: segmentation errors of notebook 06's rows.
+        ablation_gate: the recall every row of notebook 06 must keep.
         seed: the run's seed for everything random outside the dataset.
     """
 
@@ -135,6 +155,15 @@ class SeriesConfig:
     inference: InferenceConfig = field(default_factory=InferenceConfig)
     inference_gate: PoseGate = field(
         default_factory=lambda: PoseGate(add_clean=0.05, adds_clean_gt_mask=0.5)
+    )
+    symmetry_objects: tuple[str, ...] = ("brick", "ring")
+    symmetry_gate: RecallGate = field(
+        default_factory=lambda: RecallGate(adds_clean=0.3, adds_clean_gt_mask=0.5)
+    )
+    ablation_views: tuple[int, ...] = (12, 30)
+    ablation_mask_errors: tuple[str, ...] = ("eroded", "dilated", "holes")
+    ablation_gate: RecallGate = field(
+        default_factory=lambda: RecallGate(adds_clean=None, adds_clean_gt_mask=0.3)
     )
     seed: int = 0
 
@@ -161,6 +190,11 @@ def preset(name: str) -> SeriesConfig:
             stage2=Stage2Config(steps=150, warmup_steps=20),
             stage2_gate=CorrespondenceGate(accuracy=0.08, iou=0.6),
             inference_gate=PoseGate(add_clean=None, adds_clean_gt_mask=0.1),
+            symmetry_objects=("brick",),
+            symmetry_gate=RecallGate(adds_clean=None, adds_clean_gt_mask=0.05),
+            ablation_views=(12,),
+            ablation_mask_errors=("holes",),
+            ablation_gate=RecallGate(adds_clean=None, adds_clean_gt_mask=0.05),
         )
     raise ValueError(f"unknown profile {name!r}; expected one of {', '.join(PROFILES)}")
 

@@ -234,6 +234,8 @@ class PoseEstimator:
         Returns:
             ``(M,)`` scores (higher is more confident) and ``(M, 3)`` object-frame points (mm).
         """
+        if len(self.cloud_features) == 0:  # a geometry with no surface: nothing to match
+            return features.new_zeros(0), np.zeros((0, 3))
         scores, best = (features @ self.cloud_features.T).max(dim=-1)
         return scores, self.cloud_points[best.numpy()]
 

@@ -91,7 +91,8 @@ def fit_regression(
     batches = TrainingBatches(views, surfaces, config, seed)
 
     def step_losses() -> dict[str, torch.Tensor]:
-        augmented, points = batches.next()
+        batch = batches.next()
+        augmented, points = batch.augmented, batch.points
         coordinates, mask_logits = model.cnn(augmented.images)
         predicted = sample_features(coordinates, augmented.pixels)  # (B, P, 3)
         per_pixel = F.smooth_l1_loss(predicted, points, beta=SMOOTH_L1_BETA, reduction="none")
@@ -106,7 +107,7 @@ def fit_regression(
 
     train_steps(
         config,
-        optimizer,
+        [optimizer],
         step_losses,
         model.history,
         "regression baseline",

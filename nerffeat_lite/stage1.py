@@ -31,7 +31,9 @@ __all__ = [
     "TrainingRays",
     "fit_stage1",
     "make_field",
+    "make_optimizer",
     "pseudo_huber",
+    "stage1_loss",
 ]
 
 UNIT_BOX = (torch.full((3,), -1.0), torch.full((3,), 1.0))
@@ -191,7 +193,8 @@ class TrainingRays:
         return torch.cat([self.inside_index[pick_in], self.outside_index[pick_out]])
 
 
-def _optimizer(model: torch.nn.Module, config: Stage1Config) -> torch.optim.Optimizer:
+def make_optimizer(model: torch.nn.Module, config: Stage1Config) -> torch.optim.Optimizer:
+    """Adam over the field's parameter groups (grid values and colour head have their own rates)."""
     if isinstance(model, GridField):
         groups = [
             {"params": list(model.grid_parameters()), "lr": config.lr_grid},
@@ -203,6 +206,40 @@ def _optimizer(model: torch.nn.Module, config: Stage1Config) -> torch.optim.Opti
         group["initial_lr"] = group["lr"]
     # The fused kernel updates the dense grid several times faster than the default on a CPU.
     return torch.optim.Adam(groups, betas=(0.9, 0.99), fused=True)
+
+
+def stage1_loss(
+    model: Stage1Model,
+    rays: TrainingRays,
+    generator: torch.Generator,
+    renderable: OccupancyMaskedField | None = None,
+) -> tuple[torch.Tensor, float]:
+    """One batch's stage-1 loss: pseudo-Huber colour + silhouette (+ grid total variation).
+
+    Args:
+        model: the model being fitted.
+        rays: the training rays.
+        generator: draws the batch and the samples.
+        renderable: ``model.renderable`` (pass it to avoid rebuilding it every step).
+
+    Returns:
+        ``(loss, colour MSE)``.
+    """
+    config = model.config
+    renderable = renderable if renderable is not None else model.renderable
+    index = rays.batch(config.rays_per_step, config.inside_fraction, generator)
+    samples = stratified_samples(
+        rays.near[index], rays.far[index], config.n_samples, generator=generator
+    )
+    out = render_rays(renderable, rays.origins[index], rays.directions[index], samples)
+    colour_error = out.colour - rays.colours[index]
+    silhouette_error = out.silhouette - rays.inside[index].float()
+    loss = pseudo_huber(colour_error, config.huber_scale) + config.silhouette_weight * (
+        pseudo_huber(silhouette_error, config.huber_scale)
+    )
+    if isinstance(model.field, GridField) and config.tv_weight > 0:
+        loss = loss + config.tv_weight * model.field.total_variation()
+    return loss, colour_error.detach().pow(2).mean().item()
 
 
 def fit_stage1(
@@ -234,7 +271,7 @@ def fit_stage1(
     rays = TrainingRays.from_views(views, bounds)
     model = Stage1Model(make_field(config), bounds, views.anchor, config)
     renderable = model.renderable
-    optimizer = _optimizer(model.field, config)
+    optimizer = make_optimizer(model.field, config)
     upsampled = config.field != "grid"
     start = time.perf_counter()
     bar = tqdm(total=config.steps, desc=f"stage 1 ({config.field})", disable=not progress)
@@ -244,26 +281,14 @@ def fit_stage1(
         fraction = (step - 1) / config.steps
         if not upsampled and fraction >= config.upsample_at:
             model.field.upsample(config.grid_resolution)
-            optimizer = _optimizer(model.field, config)
+            optimizer = make_optimizer(model.field, config)
             upsampled = True
         for group in optimizer.param_groups:
             group["lr"] = group["initial_lr"] * config.lr_final_factor**fraction
-        index = rays.batch(config.rays_per_step, config.inside_fraction, generator)
-        samples = stratified_samples(
-            rays.near[index], rays.far[index], config.n_samples, generator=generator
-        )
-        out = render_rays(renderable, rays.origins[index], rays.directions[index], samples)
-        colour_error = out.colour - rays.colours[index]
-        silhouette_error = out.silhouette - rays.inside[index].float()
-        loss = pseudo_huber(colour_error, config.huber_scale) + config.silhouette_weight * (
-            pseudo_huber(silhouette_error, config.huber_scale)
-        )
-        if isinstance(model.field, GridField) and config.tv_weight > 0:
-            loss = loss + config.tv_weight * model.field.total_variation()
+        loss, mse = stage1_loss(model, rays, generator, renderable)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
-        mse = colour_error.detach().pow(2).mean().item()
         model.history.append(
             {
                 "step": step,

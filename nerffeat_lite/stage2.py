@@ -34,8 +34,10 @@ from nerffeat_lite.views import PosedViews
 __all__ = [
     "Stage2Config",
     "Stage2Model",
+    "TrainingBatch",
     "TrainingBatches",
     "chance_loss",
+    "feature_optimizer",
     "fit_stage2",
     "sample_features",
     "train_steps",
@@ -151,7 +153,8 @@ def sample_features(feature_images: torch.Tensor, pixels: torch.Tensor) -> torch
     return sampled[..., 0].transpose(1, 2)
 
 
-def _optimizer(model: Stage2Model) -> torch.optim.Optimizer:
+def feature_optimizer(model: Stage2Model) -> torch.optim.Optimizer:
+    """Adam with the U-Net and the feature field as groups, each with its peak rate (``"peak"``)."""
     config = model.config
     groups = [
         {"params": list(model.cnn.parameters()), "lr": config.lr_cnn, "peak": config.lr_cnn},
@@ -198,6 +201,23 @@ def untrained_stage2(stage1: Stage1Model, config: Stage2Config, seed: int = 0) -
     return model
 
 
+@dataclass
+class TrainingBatch:
+    """One step's views.
+
+    Attributes:
+        augmented: the augmented images, masks and pixels (`nerffeat_lite.augment`).
+        points: ``(B, P, 3)`` surface points (normalised frame) behind the sampled pixels.
+        index: ``(B,)`` the views' positions in the training set.
+        pixels: ``(B, P, 2)`` the sampled pixels ``(u, v)`` before augmentation.
+    """
+
+    augmented: AugmentedBatch
+    points: torch.Tensor
+    index: torch.Tensor
+    pixels: torch.Tensor
+
+
 class TrainingBatches:
     """Augmented batches of training views, with the surface point behind each sampled pixel.
 
@@ -233,16 +253,16 @@ class TrainingBatches:
         self.masks = views.masks
         self.batch = min(config.batch_images, len(views))
 
-    def next(self) -> tuple[AugmentedBatch, torch.Tensor]:
-        """One batch: the augmented images, masks and pixels, and ``(B, P, 3)`` surface points
-        (normalised frame) behind the pixels."""
+    def next(self) -> TrainingBatch:
+        """One batch of views, pixels drawn among their valid surface pixels."""
         index = torch.randperm(len(self.images), generator=self.generator)[: self.batch]
         rows, cols = _sample_pixels(
             self.surfaces.valid[index], self.config.positives_per_image, self.generator
         )
         points = self.surfaces.points[index[:, None], rows, cols]
         pixels = torch.stack([cols, rows], dim=-1).float()
-        return self.augment(self.images[index], self.masks[index], pixels), points
+        augmented = self.augment(self.images[index], self.masks[index], pixels)
+        return TrainingBatch(augmented, points, index, pixels)
 
     def negative_points(self, count: int) -> torch.Tensor:
         """``(count, 3)`` surface points drawn from all training views."""
@@ -251,7 +271,7 @@ class TrainingBatches:
 
 def train_steps(
     config: Stage2Config,
-    optimizer: torch.optim.Optimizer,
+    optimizers: list[torch.optim.Optimizer],
     step_losses: Callable[[], dict[str, torch.Tensor]],
     history: list[dict],
     description: str,
@@ -264,7 +284,9 @@ def train_steps(
 
     Args:
         config: steps, schedule and time cap.
-        optimizer: parameter groups with their peak rate under ``"peak"``.
+        optimizers: stepped together after one backward pass; groups with a ``"peak"`` rate
+            follow ``config.learning_rate_factor`` (others are left to ``step_losses``). The
+            list is read every step, so ``step_losses`` may replace an optimizer in it.
         step_losses: computes one step's losses; ``"loss"`` is minimised, every entry is
             recorded in the history.
         history: the per-step records are appended here (``step``, ``seconds`` and the losses).
@@ -279,12 +301,16 @@ def train_steps(
     for step in range(1, config.steps + 1):
         if time.perf_counter() - start > config.max_seconds:
             break
-        for group in optimizer.param_groups:
-            group["lr"] = group["peak"] * config.learning_rate_factor(step)
+        for optimizer in optimizers:
+            for group in optimizer.param_groups:
+                if "peak" in group:
+                    group["lr"] = group["peak"] * config.learning_rate_factor(step)
         losses = step_losses()
-        optimizer.zero_grad(set_to_none=True)
+        for optimizer in optimizers:
+            optimizer.zero_grad(set_to_none=True)
         losses["loss"].backward()
-        optimizer.step()
+        for optimizer in optimizers:
+            optimizer.step()
         record = {name: value.item() for name, value in losses.items()}
         history.append({"step": step, "seconds": time.perf_counter() - start, **record})
         bar.update(1)
@@ -334,11 +360,12 @@ def fit_stage2(
         surfaces if surfaces is not None else surface_maps(stage1, views, config.surface_samples)
     )
     model = _initial_model(stage1, config)
-    optimizer = _optimizer(model)
+    optimizer = feature_optimizer(model)
     batches = TrainingBatches(views, surfaces, config, seed)
 
     def step_losses() -> dict[str, torch.Tensor]:
-        augmented, points = batches.next()
+        batch = batches.next()
+        augmented, points = batch.augmented, batch.points
         features, mask_logits = model.cnn(augmented.images)
         queries = sample_features(features, augmented.pixels)
         keys = model.feature_field(points)
@@ -354,7 +381,7 @@ def fit_stage2(
 
     train_steps(
         config,
-        optimizer,
+        [optimizer],
         step_losses,
         model.history,
         "stage 2",

@@ -35,7 +35,15 @@ def test_rows_validate_and_label():
     row = AblationRow(train_views=12, masks="eroded")
     assert not row.is_pipeline
     assert row.label() == "gadget, 12 views, eroded masks (2 px)"
-    for bad in ({"method": "dino"}, {"masks": "sam"}, {"train_views": 1}, {"object": "teapot"}):
+    bad_rows = (
+        {"method": "dino"},
+        {"masks": "sam"},
+        {"train_views": 1},
+        {"object": "teapot"},
+        {"stages": 3},
+        {"stages": 1, "method": "regression"},
+    )
+    for bad in bad_rows:
         with pytest.raises(ValueError):
             AblationRow(**bad)
 
@@ -59,12 +67,14 @@ def test_a_row_runs_caches_and_its_numbers_come_from_the_run(series):
     path = _cache_path(row, series)
     assert json.loads(path.read_text()) == result
     assert result["label"] == row.label()
-    for variant in ("rgb", "rgbd"):
+    for variant in ("rgb", "rgb_gt_mask", "rgbd"):
         parts = result["poses"][variant]
         assert parts["clean"]["count"] == 3 and parts["occluded"]["count"] == 1
         for summary in parts.values():
             assert 0.0 <= summary["adds_recall"] <= 1.0
     assert result["seconds"]["stage1"] > 0 and result["seconds"]["stage2"] > 0
+    c = result["consistency"]
+    assert 0.0 <= c["identity"] <= c["single"] <= c["any"] <= 1.0
     # Computed, not stored: without the cache the same seed gives the same numbers again.
     path.unlink()
     again = run_row(row, series, progress=False)
@@ -78,9 +88,11 @@ def test_run_rows_in_two_workers_gives_one_result_per_row(series):
     rows = [
         AblationRow(object="brick", method="regression", train_views=6),
         AblationRow(object="brick", train_views=6, batch_images=1),
+        AblationRow(train_views=6, stages=1),
     ]
     results = run_rows(rows, series, workers=2, progress=False)
     assert [r["label"] for r in results] == [r.label() for r in rows]
     assert all(_cache_path(r, series).exists() for r in rows)
+    assert results[2]["seconds"]["stage1"] == 0.0  # one joint run, counted as stage 2
     # A second call reads the cache (same values, no training).
     assert run_rows(rows, series, workers=2, progress=False) == results

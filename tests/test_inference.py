@@ -59,6 +59,18 @@ def test_no_mask_means_no_pose_not_an_error():
     assert prediction.seconds["total"] >= 0
 
 
+def test_an_empty_cloud_means_no_pose_not_an_error():
+    bounds = Bounds(centre=[0.0, 0.0, 0.0], half_extent=[1.0, 1.0, 1.0], scale=1.0)
+    cloud = FeatureCloud(points=torch.zeros(0, 3), features=torch.zeros(0, 12))
+    estimator = PoseEstimator(_model(torch.eye(4, dtype=torch.float64), bounds), cloud)
+    rgb = np.zeros((12, 16, 3), dtype=np.uint8)
+    mask = np.zeros((12, 16), dtype=bool)
+    mask[3:9, 4:12] = True
+    K = np.array([[20.0, 0, 8], [0, 20.0, 6], [0, 0, 1]])
+    prediction = estimator.predict(rgb, K, mask=mask)
+    assert not prediction.success and len(prediction.points) == 0
+
+
 def test_bad_inputs_are_named():
     bounds = Bounds(centre=[0.0, 0.0, 0.0], half_extent=[1.0, 1.0, 1.0], scale=1.0)
     cloud = FeatureCloud(points=torch.zeros(4, 3), features=torch.randn(4, 12))
