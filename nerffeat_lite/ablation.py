@@ -134,7 +134,12 @@ def _cache_path(row: AblationRow, config: SeriesConfig) -> Path:
     payload = json.dumps(
         {
             "row": dataclasses.asdict(row),
-            "config": dataclasses.asdict(config),
+            # What a row's numbers depend on (not the gates, nor the other rows' settings).
+            "config": {
+                name: dataclasses.asdict(getattr(config, name))
+                for name in ("data", "stage1", "stage2", "inference")
+            },
+            "seed": config.seed,
             "code": code_version(nerffeat_lite, data_synth),
         },
         sort_keys=True,
@@ -250,9 +255,9 @@ def _uses_pipeline_data(row: AblationRow) -> bool:
     return row.train_views is None and row.masks == "gt" and row.stages == 2
 
 
-def _cached_stage1(name: str, config: SeriesConfig) -> None:
+def _cached_stage1(name: str, config: SeriesConfig, progress: bool) -> None:
     root = synthetic_dataset(config.data, progress=False)
-    stage1_model(root, make_object(name).obj_id, config.stage1, config.seed, progress=False)
+    stage1_model(root, make_object(name).obj_id, config.stage1, config.seed, progress=progress)
 
 
 def _one_thread() -> None:
@@ -285,6 +290,11 @@ def run_rows(
             missing.append(k)
     bar = tqdm(total=len(rows), initial=len(results), desc="ablation rows", disable=not progress)
     synthetic_dataset(config.data, progress=progress)  # generated once, before the workers
+    # Rows on the pipeline's data share their object's cached stage 1: fit each missing one
+    # first, here with all threads (stage 1 scales with threads, stage 2 much less), so that two
+    # rows of one object do not both fit it at the same time.
+    for name in sorted({rows[k].object for k in missing if _uses_pipeline_data(rows[k])}):
+        _cached_stage1(name, config, progress)
     if workers == 1 or len(missing) <= 1:
         for k in missing:
             results[k] = run_row(rows[k], config, progress=False)
@@ -292,11 +302,6 @@ def run_rows(
     else:
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(workers, mp_context=context, initializer=_one_thread) as pool:
-            # Rows on the pipeline's data share their object's cached stage 1: fit each missing
-            # one first, so that two rows of one object do not both fit it at the same time.
-            shared = sorted({rows[k].object for k in missing if _uses_pipeline_data(rows[k])})
-            for future in [pool.submit(_cached_stage1, name, config) for name in shared]:
-                future.result()
             futures = {pool.submit(run_row, rows[k], config, False): k for k in missing}
             for future in as_completed(futures):
                 results[futures[future]] = future.result()

@@ -29,13 +29,23 @@ def cache_root() -> Path:
     return root
 
 
+PRESET_FILES = {("nerffeat_lite", "config.py")}
+"""Files left out of `code_version`: they hold only presets and gates, and every setting that
+changes a result is hashed as a value by the cache keys (the stage configurations, the data), so
+retuning a notebook's gate does not throw away trained models."""
+
+
 def code_version(*packages: ModuleType) -> str:
-    """A short hash of every ``.py`` file of the given packages (path and content)."""
+    """A short hash of every ``.py`` file of the given packages (path and content), except the
+    `PRESET_FILES`."""
     digest = hashlib.sha256()
     for package in packages:
         base = Path(package.__file__).parent
         for path in sorted(base.rglob("*.py")):
-            digest.update(str(path.relative_to(base)).encode())
+            relative = str(path.relative_to(base))
+            if (package.__name__, relative) in PRESET_FILES:
+                continue
+            digest.update(relative.encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()[:12]
 

@@ -100,16 +100,16 @@ class PoseGate:
 
 @dataclass(frozen=True)
 class RecallGate:
-    """A pose recall a notebook asserts.
+    """ADD-S recalls (0.1 d, clean test views) a notebook asserts; None: not gated, for a
+    profile whose short training gives no poses on these rows.
 
     Attributes:
-        adds_clean: minimum ADD-S recall (0.1 d) on clean test views, predicted masks (None:
-            not gated, for a profile whose stage 2 is too short to find masks).
-        adds_clean_gt_mask: minimum ADD-S recall on clean test views with the dataset's masks.
+        adds_clean: minimum with the predicted masks.
+        adds_clean_gt_mask: minimum with the dataset's masks.
     """
 
     adds_clean: float | None
-    adds_clean_gt_mask: float
+    adds_clean_gt_mask: float | None
 
 
 @dataclass(frozen=True)
@@ -134,10 +134,12 @@ class SeriesConfig:
             (ADD 0.95 clean, 0.70 occluded) that `benchmarks/inference.py` measures.
         symmetry_objects: the symmetric objects notebook 05 trains.
         symmetry_gate: the recalls notebook 05 asserts for them (a floor under the target,
-            ADD-S 0.90 on clean views with predicted masks).
+            ADD-S 0.90 on clean views with predicted masks); the asymmetric gadget's row is
+            held to ``inference_gate`` there, as in notebook 04.
         ablation_views: training-view counts of notebook 06's rows.
         ablation_mask_errors: segmentation errors of notebook 06's rows.
-        ablation_gate: the recall every row of notebook 06 must keep.
+        ablation_gate: the recalls notebook 06's view and mask rows must keep (its reference
+            row is held to ``inference_gate``).
         seed: the run's seed for everything random outside the dataset.
     """
 
@@ -160,7 +162,7 @@ class SeriesConfig:
     symmetry_gate: RecallGate = field(
         default_factory=lambda: RecallGate(adds_clean=0.3, adds_clean_gt_mask=0.5)
     )
-    ablation_views: tuple[int, ...] = (12, 30)
+    ablation_views: tuple[int, ...] = (12, 50)
     ablation_mask_errors: tuple[str, ...] = ("eroded", "dilated", "holes")
     ablation_gate: RecallGate = field(
         default_factory=lambda: RecallGate(adds_clean=None, adds_clean_gt_mask=0.3)
@@ -191,10 +193,10 @@ def preset(name: str) -> SeriesConfig:
             stage2_gate=CorrespondenceGate(accuracy=0.08, iou=0.6),
             inference_gate=PoseGate(add_clean=None, adds_clean_gt_mask=0.1),
             symmetry_objects=("brick",),
-            symmetry_gate=RecallGate(adds_clean=None, adds_clean_gt_mask=0.05),
+            symmetry_gate=RecallGate(adds_clean=None, adds_clean_gt_mask=None),
             ablation_views=(12,),
             ablation_mask_errors=("holes",),
-            ablation_gate=RecallGate(adds_clean=None, adds_clean_gt_mask=0.05),
+            ablation_gate=RecallGate(adds_clean=None, adds_clean_gt_mask=None),
         )
     raise ValueError(f"unknown profile {name!r}; expected one of {', '.join(PROFILES)}")
 
