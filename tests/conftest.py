@@ -12,8 +12,9 @@ from nerffeat_lite.stage2 import Stage2Config
 
 @pytest.fixture(scope="session")
 def tiny_series(tmp_path_factory):
-    """``(config, cache_dir)``: gadget and brick at 64x48, 12 train and 4 test views (1 occluded),
-    20 px crops; the dataset is generated into ``cache_dir`` (set it as ``NERFFEAT_CACHE``)."""
+    """``(config, cache_dir, root)``: gadget and brick at 64x48, 12 train and 4 test views (1
+    occluded), 20 px crops; the dataset ``root`` is generated into ``cache_dir`` (set that as
+    ``NERFFEAT_CACHE`` to run cached code paths on it)."""
     config = SeriesConfig(
         profile="tiny",
         data=SynthConfig(
@@ -50,5 +51,5 @@ def tiny_series(tmp_path_factory):
     cache = tmp_path_factory.mktemp("cache")
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv("NERFFEAT_CACHE", str(cache))
-        synthetic_dataset(config.data, progress=False)
-    return config, cache
+        root = synthetic_dataset(config.data, progress=False)
+    return config, cache, root

@@ -18,7 +18,7 @@ from nerffeat_lite.cache import synthetic_dataset
 
 @pytest.fixture()
 def series(tiny_series, monkeypatch):
-    config, cache = tiny_series
+    config, cache, _ = tiny_series
     monkeypatch.setenv("NERFFEAT_CACHE", str(cache))
     return config
 

@@ -5,7 +5,6 @@ import pytest
 import torch
 
 from data_synth import make_object
-from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.infonce import info_nce
 from nerffeat_lite.one_stage import fit_one_stage
 from nerffeat_lite.surface import surface_maps
@@ -14,10 +13,7 @@ from nerffeat_lite.views import load_views
 
 @pytest.fixture(scope="module")
 def trained(tiny_series):
-    config, cache = tiny_series
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv("NERFFEAT_CACHE", str(cache))
-        root = synthetic_dataset(config.data, progress=False)
+    config, _, root = tiny_series
     obj_id = make_object("gadget").obj_id
     segmented = load_views(root, obj_id, config.stage1.crop_size)
     unsegmented = load_views(root, obj_id, config.stage2.crop_size, segment=False)

@@ -3,7 +3,6 @@ import pytest
 
 from data_synth import make_object
 from nerffeat_lite.bop import BopDataset, load_models_info
-from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.inference import PosePrediction
 from nerffeat_lite.pose_eval import evaluate_poses
 
@@ -33,10 +32,7 @@ class _Oracle:
 
 @pytest.fixture(scope="module")
 def dataset(tiny_series):
-    config, cache = tiny_series
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv("NERFFEAT_CACHE", str(cache))
-        root = synthetic_dataset(config.data, progress=False)
+    config, _, root = tiny_series
     obj_id = make_object("gadget").obj_id
     return root, obj_id, BopDataset(root, "test").frames(obj_id=obj_id)
 

@@ -6,7 +6,6 @@ import torch
 
 from data_synth import make_object
 from nerffeat_lite.bop import BopDataset, load_mask, load_rgb
-from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.crops import crop_image
 from nerffeat_lite.inference import object_points
 from nerffeat_lite.regression import RegressionEstimator, fit_regression
@@ -17,10 +16,7 @@ from nerffeat_lite.views import load_views
 
 @pytest.fixture(scope="module")
 def setup(tiny_series):
-    config, cache = tiny_series
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv("NERFFEAT_CACHE", str(cache))
-        root = synthetic_dataset(config.data, progress=False)
+    config, _, root = tiny_series
     obj_id = make_object("gadget").obj_id
     stage1 = fit_stage1(
         load_views(root, obj_id, config.stage1.crop_size), config.stage1, progress=False
