@@ -16,18 +16,10 @@ import numpy as np
 import torch
 
 from data_synth import make_object
-from nerffeat_lite.bop import (
-    BopDataset,
-    load_depth,
-    load_mask,
-    load_model_points,
-    load_models_info,
-    load_rgb,
-)
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
 from nerffeat_lite.inference import PoseEstimator
-from nerffeat_lite.metrics import PoseErrors, pose_errors, summarise
+from nerffeat_lite.pose_eval import evaluate_poses
 from nerffeat_lite.stage2_artifacts import stage2_model
 from nerffeat_lite.stage2_eval import feature_cloud
 from nerffeat_lite.surface import surface_maps
@@ -50,48 +42,22 @@ def main() -> None:
     model, _ = stage2_model(root, obj_id, config.stage1, config.stage2, seed=config.seed)
     views = load_views(root, obj_id, config.stage2.crop_size, segment=False)
     surfaces = surface_maps(model.stage1, views, config.stage2.surface_samples)
-    frames = BopDataset(root, "test").frames(obj_id=obj_id, require=("rgb", "mask_visib", "depth"))
-    info, points = load_models_info(root)[obj_id], load_model_points(root, obj_id)
-    width = load_rgb(frames[0].rgb_path).shape[1]
-    images = [
-        (
-            f,
-            load_rgb(f.rgb_path),
-            load_mask(f.mask_visib_path),
-            load_depth(f.depth_path, f.depth_scale),
-        )
-        for f in frames
-    ]
-    print(f"{args.object}: {len(frames)} test images, {torch.get_num_threads()} threads")
+    print(f"{args.object}: {torch.get_num_threads()} threads")
     for spacing in args.spacing or [config.inference.cloud_spacing]:
         inference = dataclasses.replace(config.inference, cloud_spacing=spacing)
         cloud = feature_cloud(model, surfaces, spacing)
         estimator = PoseEstimator(model, cloud, inference)
         print(f"\ncloud spacing {spacing}: {len(cloud.points)} points")
-        for name, use_mask, use_depth in (
+        for name, gt_mask, depth in (
             ("RGB", False, False),
             ("RGB, dataset mask", True, False),
             ("RGB-D", False, True),
         ):
-            errors = {"clean": [], "occluded": []}
-            seconds = []
-            for frame, rgb, mask, depth in images:
-                p = estimator.predict(
-                    rgb,
-                    frame.K,
-                    mask=mask if use_mask else None,
-                    depth_mm=depth if use_depth else None,
-                )
-                seconds.append(p.seconds)
-                R_gt, t_gt = frame.T_m2c[:3, :3], frame.T_m2c[:3, 3]
-                e = (
-                    pose_errors(p.pose[:3, :3], p.pose[:3, 3], R_gt, t_gt, points, frame.K, info)
-                    if p.success
-                    else PoseErrors.missing()
-                )
-                errors["clean" if frame.visib_fract >= 0.95 else "occluded"].append(e)
-            clean = summarise(errors["clean"], info.diameter, width)
-            occluded = summarise(errors["occluded"], info.diameter, width)
+            evaluation = evaluate_poses(
+                estimator, root, obj_id, gt_mask=gt_mask, depth=depth, progress=False
+            )
+            clean, occluded = evaluation.summary["clean"], evaluation.summary["occluded"]
+            seconds = [p.seconds for p in evaluation.predictions]
             steps = {k: 1000 * np.median([s.get(k, 0.0) for s in seconds]) for k in seconds[0]}
             print(
                 f"  {name:18s} ADD clean {clean['add_recall']:.2f} "
