@@ -30,8 +30,6 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-import data_synth
-import nerffeat_lite
 from data_synth import make_object
 from nerffeat_lite.atomic import atomic_write
 from nerffeat_lite.cache import cache_root, code_version, synthetic_dataset
@@ -140,7 +138,7 @@ def _cache_path(row: AblationRow, config: SeriesConfig) -> Path:
                 for name in ("data", "stage1", "stage2", "inference")
             },
             "seed": config.seed,
-            "code": code_version(nerffeat_lite, data_synth),
+            "code": code_version(__name__),
         },
         sort_keys=True,
         default=str,

@@ -1,23 +1,31 @@
 """On-disk cache for datasets and trained artifacts, keyed by configuration and code version.
 
 A key hashes the configuration (as JSON) together with a hash of the source files of the code
-that produces the artifact, so a changed setting or changed code never reuses a stale result.
+that produces the artifact (the module that makes it and every module it imports), so a changed
+setting or changed code never reuses a stale result, while an edit elsewhere keeps it.
 The cache root is ``$NERFFEAT_CACHE`` or ``~/.cache/nerffeat_lite``.
 """
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import hashlib
+import importlib.util
 import json
 import os
 from pathlib import Path
-from types import ModuleType
 
-import data_synth
 from data_synth import SynthConfig, generate_dataset
 
-__all__ = ["cache_key", "cache_root", "code_version", "dataset_fingerprint", "synthetic_dataset"]
+__all__ = [
+    "cache_key",
+    "cache_root",
+    "code_version",
+    "dataset_fingerprint",
+    "source_files",
+    "synthetic_dataset",
+]
 
 CACHE_ENV = "NERFFEAT_CACHE"
 
@@ -29,32 +37,100 @@ def cache_root() -> Path:
     return root
 
 
+TRACKED_PACKAGES = ("nerffeat_lite", "data_synth")
+"""Packages whose source is followed through imports by `source_files`."""
+
 PRESET_FILES = {("nerffeat_lite", "config.py")}
 """Files left out of `code_version`: they hold only presets and gates, and every setting that
 changes a result is hashed as a value by the cache keys (the stage configurations, the data), so
 retuning a notebook's gate does not throw away trained models."""
 
 
-def code_version(*packages: ModuleType) -> str:
-    """A short hash of every ``.py`` file of the given packages (path and content), except the
-    `PRESET_FILES`."""
+def _package_dir(top: str) -> Path:
+    spec = importlib.util.find_spec(top)
+    if spec is None or spec.origin is None:
+        raise ModuleNotFoundError(f"cannot find the package {top!r}")
+    return Path(spec.origin).parent
+
+
+def _source_file(module: str) -> Path | None:
+    """The ``.py`` file of a module of a tracked package, or None (outside, or not a module)."""
+    top, *rest = module.split(".")
+    if top not in TRACKED_PACKAGES:
+        return None
+    path = _package_dir(top).joinpath(*rest)
+    if (path / "__init__.py").is_file():
+        return path / "__init__.py"
+    if path.with_suffix(".py").is_file():
+        return path.with_suffix(".py")
+    return None
+
+
+def _imported_names(path: Path, module: str) -> set[str]:
+    """Every module name an import statement in ``path`` may load, with its parent packages."""
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    names = set()
+    for node in ast.walk(ast.parse(path.read_bytes(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = importlib.util.resolve_name("." * node.level + base, package)
+            names.add(base)
+            # ``from package import name``: name may be a submodule.
+            names.update(f"{base}.{alias.name}" for alias in node.names)
+    parents = {name.rsplit(".", k)[0] for name in names for k in range(1, name.count(".") + 1)}
+    return names | parents
+
+
+def source_files(*modules: str) -> list[tuple[str, Path]]:
+    """The source files of ``modules`` and of every tracked module they import, transitively.
+
+    Imports are read from the source (`ast`, also those inside functions), so nothing is
+    executed. Importing ``a.b.c`` counts ``a/__init__.py`` and ``a/b/__init__.py`` too.
+
+    Args:
+        modules: dotted module names in `TRACKED_PACKAGES`, e.g. ``"nerffeat_lite.stage1"``.
+
+    Returns:
+        ``(module name, path)`` pairs sorted by name.
+    """
+    found: dict[str, Path] = {}
+    pending = list(modules)
+    for name in modules:
+        if _source_file(name) is None:
+            raise ModuleNotFoundError(f"{name!r} is not a module of {', '.join(TRACKED_PACKAGES)}")
+    while pending:
+        name = pending.pop()
+        path = _source_file(name)
+        if name in found or path is None:
+            continue
+        found[name] = path
+        pending.extend(_imported_names(path, name) - found.keys())
+    return sorted(found.items())
+
+
+def code_version(*modules: str) -> str:
+    """A short hash of the source of ``modules`` and of everything they import (`source_files`),
+    except the `PRESET_FILES`: editing a module that an artifact's code does not import (say,
+    inference when the artifact is a stage-1 model) keeps the cached artifact."""
     digest = hashlib.sha256()
-    for package in packages:
-        base = Path(package.__file__).parent
-        for path in sorted(base.rglob("*.py")):
-            relative = str(path.relative_to(base))
-            if (package.__name__, relative) in PRESET_FILES:
-                continue
-            digest.update(relative.encode())
-            digest.update(path.read_bytes())
+    for name, path in source_files(*modules):
+        top = name.partition(".")[0]
+        relative = str(path.relative_to(_package_dir(top)))
+        if (top, relative) in PRESET_FILES:
+            continue
+        digest.update(f"{top}/{relative}".encode())
+        digest.update(path.read_bytes())
     return digest.hexdigest()[:12]
 
 
-def cache_key(config, *packages: ModuleType) -> str:
-    """A short hash of a dataclass configuration and the code version of ``packages``."""
+def cache_key(config, *modules: str) -> str:
+    """A short hash of a dataclass configuration and the code version of ``modules``."""
     payload = json.dumps(dataclasses.asdict(config), sort_keys=True, default=str)
     digest = hashlib.sha256(payload.encode())
-    digest.update(code_version(*packages).encode())
+    digest.update(code_version(*modules).encode())
     return digest.hexdigest()[:12]
 
 
@@ -68,7 +144,8 @@ def synthetic_dataset(config: SynthConfig, progress: bool = True) -> Path:
     Returns:
         Path of the dataset root (with ``models/``, ``train/``, ``test/``).
     """
-    path = cache_root() / "datasets" / f"synth-{cache_key(config, data_synth)}"
+    key = cache_key(config, "data_synth")
+    path = cache_root() / "datasets" / f"synth-{key}"
     if not path.is_dir():
         path.parent.mkdir(parents=True, exist_ok=True)
         generate_dataset(path, config, progress=progress)

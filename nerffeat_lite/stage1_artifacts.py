@@ -12,8 +12,6 @@ import hashlib
 import json
 from pathlib import Path
 
-import data_synth
-import nerffeat_lite
 from nerffeat_lite.bounds import Bounds
 from nerffeat_lite.cache import code_version, dataset_fingerprint
 from nerffeat_lite.checkpoints import (
@@ -75,7 +73,7 @@ def stage1_cache_path(root: str | Path, obj_id: int, config: Stage1Config, seed:
             "obj_id": obj_id,
             "config": dataclasses.asdict(config),
             "seed": seed,
-            "code": code_version(nerffeat_lite, data_synth),
+            "code": code_version(__name__),
         },
         sort_keys=True,
     )

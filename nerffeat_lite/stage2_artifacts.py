@@ -1,7 +1,8 @@
 """Stage-2 checkpoints and cache: the same rules as stage 1 (`nerffeat_lite.stage1_artifacts`).
 
 A cached stage-2 model's key hashes the stage-1 cache key it was trained on (dataset, object,
-stage-1 configuration, seed, code version), the stage-2 configuration and the seed.
+stage-1 configuration, seed, code version), the stage-2 configuration, the seed and the code version
+of this module (stage 2 and everything it imports).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import hashlib
 import json
 from pathlib import Path
 
+from nerffeat_lite.cache import code_version
 from nerffeat_lite.checkpoints import (
     CheckpointError,
     cached_artifact_path,
@@ -92,6 +94,7 @@ def stage2_cache_path(
             "stage1": stage1_cache_path(root, obj_id, stage1, seed).stem,
             "config": _plain(config),
             "seed": seed,
+            "code": code_version(__name__),
         },
         sort_keys=True,
     )

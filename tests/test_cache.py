@@ -1,35 +1,75 @@
 import dataclasses
-import types
 
-import data_synth
-import nerffeat_lite
+import pytest
+
 from data_synth import SynthConfig
-from nerffeat_lite.cache import cache_key, code_version
+from nerffeat_lite import cache
+from nerffeat_lite.cache import cache_key, code_version, source_files
 
 
 def test_changed_configuration_changes_the_key():
     config = SynthConfig()
-    assert cache_key(config, data_synth) == cache_key(SynthConfig(), data_synth)
-    assert cache_key(config, data_synth) != cache_key(
-        dataclasses.replace(config, seed=1), data_synth
+    assert cache_key(config, "data_synth") == cache_key(SynthConfig(), "data_synth")
+    assert cache_key(config, "data_synth") != cache_key(
+        dataclasses.replace(config, seed=1), "data_synth"
     )
 
 
-def test_code_version_depends_on_the_packages_hashed():
-    assert code_version(data_synth) != code_version(nerffeat_lite)
-    assert code_version(data_synth) == code_version(data_synth)
+def test_code_version_depends_on_the_modules_hashed():
+    assert code_version("data_synth") != code_version("nerffeat_lite.stage1_artifacts")
+    assert code_version("data_synth") == code_version("data_synth")
 
 
-def test_code_version_follows_code_but_not_the_preset_file(tmp_path):
-    package_dir = tmp_path / "nerffeat_lite"
-    package_dir.mkdir()
-    (package_dir / "__init__.py").write_text("")
-    (package_dir / "config.py").write_text("GATE = 0.5\n")
-    (package_dir / "stage.py").write_text("STEPS = 10\n")
-    fake = types.ModuleType("nerffeat_lite")
-    fake.__file__ = str(package_dir / "__init__.py")
-    before = code_version(fake)
-    (package_dir / "config.py").write_text("GATE = 0.6\n")
-    assert code_version(fake) == before  # presets and gates: their values are hashed instead
-    (package_dir / "stage.py").write_text("STEPS = 11\n")
-    assert code_version(fake) != before
+def test_stage1_code_is_followed_through_imports_but_inference_is_not():
+    names = {name for name, _ in source_files("nerffeat_lite.stage1_artifacts")}
+    expected = {"nerffeat_lite.stage1", "nerffeat_lite.fields.grid", "nerffeat_lite.bop.reader"}
+    assert expected <= names
+    assert "nerffeat_lite.inference" not in names
+    assert "nerffeat_lite.inference" in {n for n, _ in source_files("nerffeat_lite.ablation")}
+
+
+def test_unknown_module_is_refused():
+    with pytest.raises(ModuleNotFoundError, match="nerffeat_lite.nope"):
+        code_version("nerffeat_lite.nope")
+
+
+@pytest.fixture
+def fake_package(tmp_path, monkeypatch):
+    """A package ``nerffeat_lite`` in tmp_path that `cache` resolves instead of the real one."""
+    package = tmp_path / "nerffeat_lite"
+    (package / "sub").mkdir(parents=True)
+    files = {
+        "__init__.py": "",
+        "config.py": "GATE = 0.5\n",
+        "stage.py": "import math\nfrom nerffeat_lite.sub import helper\nSTEPS = 10\n",
+        "sub/__init__.py": "",
+        "sub/helper.py": "def f():\n    from .deep import g\n    return g\n",
+        "sub/deep.py": "from ..config import GATE\n",
+        "other.py": "X = 1\n",
+    }
+    for name, text in files.items():
+        (package / name).write_text(text)
+    monkeypatch.setattr(cache, "_package_dir", lambda top: tmp_path / top)
+    return package
+
+
+def test_imports_are_followed_transitively_and_relatively(fake_package):
+    names = [name for name, _ in source_files("nerffeat_lite.stage")]
+    assert names == [
+        "nerffeat_lite",
+        "nerffeat_lite.config",
+        "nerffeat_lite.stage",
+        "nerffeat_lite.sub",
+        "nerffeat_lite.sub.deep",
+        "nerffeat_lite.sub.helper",
+    ]
+
+
+def test_code_version_follows_imported_code_but_not_the_preset_file(fake_package):
+    before = code_version("nerffeat_lite.stage")
+    (fake_package / "other.py").write_text("X = 2\n")
+    assert code_version("nerffeat_lite.stage") == before  # not imported by stage
+    (fake_package / "config.py").write_text("GATE = 0.6\n")
+    assert code_version("nerffeat_lite.stage") == before  # presets and gates: values are hashed
+    (fake_package / "sub" / "deep.py").write_text("from ..config import GATE  # edited\n")
+    assert code_version("nerffeat_lite.stage") != before
