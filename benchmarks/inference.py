@@ -1,6 +1,7 @@
 """Inference targets: ADD recall on clean and occluded test views, and time per image.
 
 Usage: .venv/bin/python benchmarks/inference.py [--object gadget] [--threads N] [--spacing S ...]
+       [--set NAME=VALUE ...]   (an InferenceConfig field, e.g. --set max_matches=200)
 
 Loads (or trains) the full-profile stage 1 and stage 2 of the object, builds the feature cloud and
 estimates the pose of every test image from its RGB (mask predicted by the U-Net), from RGB with
@@ -10,6 +11,7 @@ given. Prints figures; asserts nothing.
 """
 
 import argparse
+import ast
 import dataclasses
 
 import numpy as np
@@ -33,20 +35,35 @@ def main() -> None:
     parser.add_argument("--object", default="gadget")
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--spacing", type=float, nargs="+", default=None)
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override an InferenceConfig field (VALUE is a Python literal); repeatable",
+    )
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
     config = preset("full")
+    inference = config.inference
+    for assignment in args.set:
+        name, _, value = assignment.partition("=")
+        if name not in {f.name for f in dataclasses.fields(inference)}:
+            parser.error(f"--set {assignment}: InferenceConfig has no field {name!r}")
+        inference = dataclasses.replace(inference, **{name: ast.literal_eval(value)})
+        print(f"override: {name} = {getattr(inference, name)!r}")
     root = synthetic_dataset(config.data)
     obj_id = make_object(args.object).obj_id
     model, _ = stage2_model(root, obj_id, config.stage1, config.stage2, seed=config.seed)
     views = load_views(root, obj_id, config.stage2.crop_size, segment=False)
     surfaces = surface_maps(model.stage1, views, config.stage2.surface_samples)
     print(f"{args.object}: {torch.get_num_threads()} threads")
-    for spacing in args.spacing or [config.inference.cloud_spacing]:
-        inference = dataclasses.replace(config.inference, cloud_spacing=spacing)
+    for spacing in args.spacing or [inference.cloud_spacing]:
         cloud = feature_cloud(model, surfaces, spacing)
-        estimator = PoseEstimator(model, cloud, inference)
+        estimator = PoseEstimator(
+            model, cloud, dataclasses.replace(inference, cloud_spacing=spacing)
+        )
         print(f"\ncloud spacing {spacing}: {len(cloud.points)} points")
         for name, gt_mask, depth in (
             ("RGB", False, False),

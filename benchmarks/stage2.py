@@ -1,6 +1,7 @@
 """Stage-2 targets: held-out correspondence accuracy, mask-head IoU and training time.
 
 Usage: .venv/bin/python benchmarks/stage2.py [--object gadget] [--steps N] [--threads N]
+       [--set NAME=VALUE ...]   (a Stage2Config field, e.g. --set "unet_widths=(16, 32, 64, 128)")
 
 Fits (or loads from the cache) the full-profile stage 1 of the object, then trains stage 2 on its
 60 training views and reports, on the clean test views with their random backgrounds: the
@@ -11,6 +12,7 @@ feature field give the chance level. Prints figures; asserts nothing.
 """
 
 import argparse
+import ast
 import dataclasses
 import time
 
@@ -20,8 +22,9 @@ from data_synth import make_object
 from nerffeat_lite.bop import load_models_info
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
-from nerffeat_lite.stage1_artifacts import stage1_model
+from nerffeat_lite.stage1_artifacts import stage1_cache_path, stage1_model
 from nerffeat_lite.stage2 import fit_stage2, untrained_stage2
+from nerffeat_lite.stage2_artifacts import save_stage2, stage2_cache_path
 from nerffeat_lite.stage2_eval import evaluate_stage2, feature_cloud
 from nerffeat_lite.surface import surface_maps
 from nerffeat_lite.views import load_views
@@ -36,6 +39,13 @@ def main() -> None:
     parser.add_argument(
         "--threads", type=int, default=None, help="torch threads (default: torch's)"
     )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a Stage2Config field (VALUE is a Python literal); repeatable",
+    )
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -43,6 +53,12 @@ def main() -> None:
     stage2 = config.stage2
     if args.steps:
         stage2 = dataclasses.replace(stage2, steps=args.steps)
+    for assignment in args.set:
+        name, _, value = assignment.partition("=")
+        if name not in {f.name for f in dataclasses.fields(stage2)}:
+            parser.error(f"--set {assignment}: Stage2Config has no field {name!r}")
+        stage2 = dataclasses.replace(stage2, **{name: ast.literal_eval(value)})
+        print(f"override: {name} = {getattr(stage2, name)!r}")
     root = synthetic_dataset(config.data)
     obj_id = make_object(args.object).obj_id
     diameter = load_models_info(root)[obj_id].diameter
@@ -91,6 +107,13 @@ def main() -> None:
         surfaces=surfaces,
         callback=track,
         callback_every=max(1, stage2.steps // 4),
+    )
+    # The model is the one `stage2_model` would train (same views, seed, settings): cache it, so
+    # that benchmarks/inference.py and the notebooks load it instead of training again.
+    save_stage2(
+        model,
+        stage2_cache_path(root, obj_id, config.stage1, stage2, config.seed),
+        stage1_cache_path(root, obj_id, config.stage1, config.seed),
     )
     metrics = held_out_metrics(model)
     seconds = model.history[-1]["seconds"] + surface_seconds

@@ -1,12 +1,14 @@
 """Pose from one image: CNN features -> matches to the feature cloud -> PnP-RANSAC -> object pose.
 
 1. **Mask.** The U-Net's mask head on the whole image (the object appears there at about the scale
-   of the training crops), largest connected component; or a given mask (the dataset's visible
+   of the training crops; optionally at a reduced resolution, ``mask_scale``), largest connected
+   component; or a given mask (the dataset's visible
    mask, ``--mask gt``).
 2. **Crop.** The square crop around the mask, resampled to the training crop size, ``K' = S K``.
-3. **Features and matches.** The U-Net on the crop; every pixel inside the crop's mask is matched
-   to the cloud point with the largest dot product (the InfoNCE score). Matches are ranked by that
-   score and the best ``keep_fraction`` kept (the paper's code keeps ~80 %).
+3. **Features and matches.** The U-Net on the crop; the pixels inside the crop's mask (at most
+   ``max_matches``, evenly subsampled) are matched to the cloud point with the largest dot
+   product (the InfoNCE score). Matches are ranked by that score and the best ``keep_fraction``
+   kept (the paper's code keeps ~80 %).
 4. **PnP-RANSAC** (`nerffeat_lite.pnp`) between the matched cloud points and the pixels with
    ``K'``. The cloud is stored in the dataset's object frame (normalised frame -> anchor camera
    frame by the bounds -> object frame by the anchor's label, ``x_obj = T_0^-1 x_anchor``), so PnP
@@ -49,6 +51,11 @@ class InferenceConfig:
         cloud_spacing: cell side (normalised units) the feature cloud is thinned to; matching
             cost grows with the cloud's size.
         keep_fraction: fraction of the matches, best scores first, passed to PnP.
+        max_matches: most crop pixels matched; a larger mask is subsampled evenly (every k-th
+            masked pixel in raster order), which bounds the matching and PnP time.
+        mask_scale: resolution factor of the whole-image mask pass (the image is resized by it,
+            the logits back to full size); below 1 the pass is cheaper and the crop's own mask
+            head refines the edges.
         margin: crop side over the mask box's longer side (as in training).
         depth_samples: samples per ray of the RGB-D depth render.
         pnp: PnP-RANSAC settings.
@@ -56,6 +63,8 @@ class InferenceConfig:
 
     cloud_spacing: float = 0.03
     keep_fraction: float = 0.8
+    max_matches: int = 400
+    mask_scale: float = 1.0
     margin: float = 1.2
     depth_samples: int = 64
     pnp: PnPConfig = field(default_factory=PnPConfig)
@@ -65,6 +74,10 @@ class InferenceConfig:
             raise ValueError(f"cloud_spacing must be positive, got {self.cloud_spacing}")
         if not 0.0 < self.keep_fraction <= 1.0:
             raise ValueError(f"keep_fraction must be in (0, 1], got {self.keep_fraction}")
+        if self.max_matches < 4:
+            raise ValueError(f"max_matches must be at least 4 (PnP), got {self.max_matches}")
+        if not 0.0 < self.mask_scale <= 1.0:
+            raise ValueError(f"mask_scale must be in (0, 1], got {self.mask_scale}")
 
 
 @dataclass
@@ -172,10 +185,7 @@ class PoseEstimator:
         start = clock = time.perf_counter()
         image = rgb.astype(np.float32) / 255.0
         predicted = mask is None
-        if predicted:
-            _, logits = self._cnn(image)
-            mask = largest_component(logits.numpy() > 0)
-        mask = mask.astype(bool)
+        mask = self._predicted_mask(image) if predicted else mask.astype(bool)
         seconds["mask"], clock = time.perf_counter() - clock, time.perf_counter()
         empty = np.zeros((0, 2)), np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
         if not mask.any():
@@ -188,6 +198,9 @@ class PoseEstimator:
             crop_mask = crop_mask & (logits > 0)
         seconds["cnn"], clock = time.perf_counter() - clock, time.perf_counter()
         rows, cols = torch.nonzero(crop_mask, as_tuple=True)
+        if len(rows) > self.config.max_matches:
+            every = torch.linspace(0, len(rows) - 1, self.config.max_matches).round().long()
+            rows, cols = rows[every], cols[every]
         scores, points = self.correspondences(features[rows, cols], logits[rows, cols])
         keep = torch.argsort(scores, descending=True)[
             : max(1, int(len(scores) * self.config.keep_fraction))
@@ -220,6 +233,17 @@ class PoseEstimator:
             shift,
             seconds,
         )
+
+    def _predicted_mask(self, image: np.ndarray) -> np.ndarray:
+        """``(H, W)`` bool: the largest component of the mask head's positive logits on the whole
+        ``(H, W, 3)`` float image, run at ``config.mask_scale`` of its resolution."""
+        height, width = image.shape[:2]
+        scale = self.config.mask_scale
+        if scale == 1.0:
+            return largest_component(self._cnn(image)[1].numpy() > 0)
+        small = (max(1, round(width * scale)), max(1, round(height * scale)))
+        logits = self._cnn(cv2.resize(image, small, interpolation=cv2.INTER_AREA))[1].numpy()
+        return largest_component(cv2.resize(logits, (width, height)) > 0)
 
     def correspondences(
         self, features: torch.Tensor, mask_logits: torch.Tensor

@@ -1,8 +1,10 @@
+import cv2
 import numpy as np
 import pytest
 import torch
 
 from nerffeat_lite.bounds import Bounds
+from nerffeat_lite.crops import crop_image
 from nerffeat_lite.fields import GridField
 from nerffeat_lite.fields.siren import SirenField
 from nerffeat_lite.inference import InferenceConfig, PoseEstimator, largest_component
@@ -82,3 +84,41 @@ def test_bad_inputs_are_named():
         estimator.predict(np.zeros((12, 16, 3), dtype=np.uint8), K, mask=np.zeros((5, 5)))
     with pytest.raises(ValueError, match="keep_fraction"):
         InferenceConfig(keep_fraction=0.0)
+    with pytest.raises(ValueError, match="max_matches"):
+        InferenceConfig(max_matches=3)
+    with pytest.raises(ValueError, match="mask_scale"):
+        InferenceConfig(mask_scale=0.0)
+
+
+def _flat_estimator(config: InferenceConfig) -> PoseEstimator:
+    bounds = Bounds(centre=[0.0, 0.0, 0.0], half_extent=[1.0, 1.0, 1.0], scale=1.0)
+    cloud = FeatureCloud(points=torch.rand(30, 3), features=torch.randn(30, 12))
+    return PoseEstimator(_model(torch.eye(4, dtype=torch.float64), bounds), cloud, config)
+
+
+def test_large_masks_are_subsampled_evenly_to_max_matches():
+    estimator = _flat_estimator(InferenceConfig(max_matches=20, keep_fraction=1.0))
+    rgb = np.random.default_rng(0).integers(0, 255, (40, 40, 3), dtype=np.uint8)
+    mask = np.zeros((40, 40), dtype=bool)
+    mask[5:35, 5:35] = True
+    K = np.array([[50.0, 0, 20], [0, 50.0, 20], [0, 0, 1]])
+    prediction = estimator.predict(rgb, K, mask=mask)
+    # Expected: every k-th masked crop pixel in raster order, k = (count - 1) / 19.
+    rows, cols = np.nonzero(crop_image(mask, prediction.crop, nearest=True))
+    every = np.round(np.linspace(0, len(rows) - 1, 20)).astype(int)
+    expected = {(int(c), int(r)) for r, c in zip(rows[every], cols[every], strict=True)}
+    assert len(rows) > 20 and {tuple(map(int, p)) for p in prediction.pixels} == expected
+    unlimited = _flat_estimator(InferenceConfig(keep_fraction=1.0, max_matches=10_000))
+    assert len(unlimited.predict(rgb, K, mask=mask).pixels) == len(rows)
+
+
+def test_reduced_mask_pass_gives_a_full_size_mask():
+    estimator = _flat_estimator(InferenceConfig(mask_scale=0.5))
+    image = np.random.default_rng(1).random((30, 40, 3)).astype(np.float32)
+    mask = estimator._predicted_mask(image)
+    assert mask.shape == (30, 40) and mask.dtype == bool
+    # Against the same pass written out: resize, U-Net, logits resized back, largest component.
+    small = torch.from_numpy(cv2.resize(image, (20, 15), interpolation=cv2.INTER_AREA))
+    with torch.no_grad():
+        logits = estimator.model.cnn(small.permute(2, 0, 1)[None])[1][0].numpy()
+    np.testing.assert_array_equal(mask, largest_component(cv2.resize(logits, (40, 30)) > 0))
