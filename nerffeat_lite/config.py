@@ -194,7 +194,7 @@ def preset(name: str) -> SeriesConfig:
             stage1_gate=QualityGate(psnr=22.0, iou=0.93),
             stage1_comparison_seconds=4.0,
             stage1_objects=("gadget",),
-            stage2=Stage2Config(steps=150, warmup_steps=20),
+            stage2=Stage2Config(steps=200, warmup_steps=20),
             stage2_gate=CorrespondenceGate(accuracy=0.08, iou=0.6),
             inference_gate=PoseGate(add_clean=None, adds_clean_gt_mask=0.1),
             symmetry_objects=("brick",),

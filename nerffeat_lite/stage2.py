@@ -61,6 +61,10 @@ class Stage2Config:
             fewer feature-field evaluations for the same number of negatives per pixel).
         feature_dim: feature size (the paper: 12).
         unet_widths: U-Net channels per level, finest first.
+        unet_stem_stride: the U-Net's input stride (`nerffeat_lite.unet.UNet`): 2 runs it at
+            half resolution, about twice as fast per step on 2 cores; in the same time, 2000 such
+            steps reached correspondence accuracy 0.65 on the gadget against 0.36 for 1000
+            full-resolution steps (`benchmarks/stage2.py`).
         siren_width, siren_layers, siren_omega0: feature field (the paper's code: 256, 2, 30;
             omega0 = 10 gives smoother initial features that a CNN learns faster: measured
             correspondence accuracy 0.27 vs 0.19 after 600 steps on the gadget).
@@ -76,13 +80,14 @@ class Stage2Config:
     """
 
     crop_size: int = 64
-    steps: int = 1000
+    steps: int = 2000
     max_seconds: float = 900.0
     batch_images: int = 8
     positives_per_image: int = 256
     negatives: int = 512
     feature_dim: int = 12
     unet_widths: tuple[int, ...] = (16, 32, 64)
+    unet_stem_stride: int = 2
     siren_width: int = 256
     siren_layers: int = 2
     siren_omega0: float = 10.0
@@ -186,7 +191,7 @@ def _initial_model(stage1: Stage1Model, config: Stage2Config) -> Stage2Model:
         feature_field=SirenField(
             config.feature_dim, config.siren_width, config.siren_layers, config.siren_omega0
         ),
-        cnn=UNet(config.feature_dim, config.unet_widths),
+        cnn=UNet(config.feature_dim, config.unet_widths, config.unet_stem_stride),
         config=config,
     )
 

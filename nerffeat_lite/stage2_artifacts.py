@@ -78,7 +78,9 @@ def load_stage2(path: str | Path, stage1: Stage1Model | None = None) -> Stage2Mo
     feature_field = SirenField(**payload["feature_field_config"])
     feature_field.load_state_dict(payload["feature_field_state"])
     cnn_config = payload["cnn_config"]
-    cnn = UNet(cnn_config["feature_dim"], tuple(cnn_config["widths"]))
+    cnn = UNet(
+        cnn_config["feature_dim"], tuple(cnn_config["widths"]), cnn_config.get("stem_stride", 1)
+    )
     cnn.load_state_dict(payload["cnn_state"])
     feature_field.eval()
     cnn.eval()

@@ -39,6 +39,9 @@ class UNet(torch.nn.Module):
         feature_dim: feature channels ``F`` (the paper: 12); one more channel, the last, is the
             mask logit (as the paper's code).
         widths: channels per level, finest first; ``len(widths) - 1`` poolings.
+        stem_stride: 1, or the stride of a 3x3 convolution before the first level: the U-Net
+            then runs at ``1/stem_stride`` of the resolution (about ``stem_stride**2`` times
+            cheaper) and its outputs are upsampled bilinearly to the input size.
 
     Example:
         >>> net = UNet(feature_dim=12, widths=(8, 16))
@@ -47,16 +50,29 @@ class UNet(torch.nn.Module):
         ((2, 12, 33, 47), (2, 33, 47))
     """
 
-    def __init__(self, feature_dim: int = 12, widths: tuple[int, ...] = (16, 32, 64, 128)):
+    def __init__(
+        self,
+        feature_dim: int = 12,
+        widths: tuple[int, ...] = (16, 32, 64, 128),
+        stem_stride: int = 1,
+    ):
         super().__init__()
         widths = tuple(int(w) for w in widths)
         if feature_dim < 1 or len(widths) < 1 or min(widths) < 1:
             raise ValueError(
                 f"need feature_dim >= 1 and positive widths, got {feature_dim}, {widths}"
             )
-        self.feature_dim, self.widths = feature_dim, widths
+        if stem_stride < 1:
+            raise ValueError(f"stem_stride must be >= 1, got {stem_stride}")
+        self.feature_dim, self.widths, self.stem_stride = feature_dim, widths, stem_stride
+        self.stem = (
+            torch.nn.Conv2d(3, widths[0], 3, stride=stem_stride, padding=1)
+            if stem_stride > 1
+            else None
+        )
+        first_in = 3 if self.stem is None else widths[0]
         self.encoder = torch.nn.ModuleList(
-            _block(a, b) for a, b in zip((3,) + widths[:-1], widths, strict=True)
+            _block(a, b) for a, b in zip((first_in,) + widths[:-1], widths, strict=True)
         )
         self.decoder = torch.nn.ModuleList(
             _block(widths[i + 1] + widths[i], widths[i]) for i in reversed(range(len(widths) - 1))
@@ -65,15 +81,22 @@ class UNet(torch.nn.Module):
 
     def config(self) -> dict:
         """Constructor arguments (for checkpoints)."""
-        return {"feature_dim": self.feature_dim, "widths": list(self.widths)}
+        return {
+            "feature_dim": self.feature_dim,
+            "widths": list(self.widths),
+            "stem_stride": self.stem_stride,
+        }
 
     def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         if images.ndim != 4 or images.shape[1] != 3:
             raise ValueError(f"images must have shape (B, 3, H, W), got {tuple(images.shape)}")
         height, width = images.shape[-2:]
-        multiple = 2 ** (len(self.widths) - 1)
+        multiple = 2 ** (len(self.widths) - 1) * self.stem_stride
         pad_h, pad_w = -height % multiple, -width % multiple
         x = F.pad(images, (0, pad_w, 0, pad_h), mode="replicate") if pad_h or pad_w else images
+        padded_size = x.shape[-2:]
+        if self.stem is not None:
+            x = F.relu(self.stem(x))
         skips = []
         for level, block in enumerate(self.encoder):
             if level:
@@ -83,5 +106,8 @@ class UNet(torch.nn.Module):
         for block, skip in zip(self.decoder, reversed(skips[:-1]), strict=True):
             x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
             x = block(torch.cat([x, skip], dim=1))
-        out = self.head(x)[..., :height, :width]
+        out = self.head(x)
+        if self.stem is not None:
+            out = F.interpolate(out, size=padded_size, mode="bilinear", align_corners=False)
+        out = out[..., :height, :width]
         return out[:, :-1], out[:, -1]

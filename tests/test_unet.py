@@ -4,9 +4,10 @@ import torch
 from nerffeat_lite.unet import UNet
 
 
+@pytest.mark.parametrize("stem_stride", [1, 2])
 @pytest.mark.parametrize("size", [(64, 64), (33, 47), (17, 9), (1, 1)])
-def test_output_has_the_input_resolution_for_any_size(size):
-    net = UNet(feature_dim=12, widths=(4, 8, 16))
+def test_output_has_the_input_resolution_for_any_size(size, stem_stride):
+    net = UNet(feature_dim=12, widths=(4, 8, 16), stem_stride=stem_stride)
     features, mask_logits = net(torch.rand(2, 3, *size))
     assert features.shape == (2, 12, *size)
     assert mask_logits.shape == (2, *size)
@@ -22,6 +23,17 @@ def test_batch_items_are_independent():
     torch.testing.assert_close(alone, together[:1], atol=1e-5, rtol=1e-4)
 
 
+def test_a_strided_stem_runs_the_levels_at_half_resolution():
+    net = UNet(feature_dim=3, widths=(4, 8), stem_stride=2)
+    seen = []
+    net.encoder[0].register_forward_hook(lambda module, args, out: seen.append(out.shape))
+    features, _ = net(torch.rand(1, 3, 32, 40))
+    assert seen == [(1, 4, 16, 20)] and features.shape == (1, 3, 32, 40)
+    assert UNet(3, (4, 8), stem_stride=2).config()["stem_stride"] == 2
+
+
 def test_bad_input_is_named():
     with pytest.raises(ValueError, match="images"):
         UNet()(torch.rand(3, 16, 16))
+    with pytest.raises(ValueError, match="stem_stride"):
+        UNet(stem_stride=0)
