@@ -156,11 +156,11 @@ class SeriesConfig:
     stage1_objects: tuple[str, ...] = ("gadget", "brick", "ring")
     stage2: Stage2Config = field(default_factory=Stage2Config)
     stage2_gate: CorrespondenceGate = field(
-        default_factory=lambda: CorrespondenceGate(accuracy=0.2, iou=0.65)
+        default_factory=lambda: CorrespondenceGate(accuracy=0.5, iou=0.75)
     )
     inference: InferenceConfig = field(default_factory=InferenceConfig)
     inference_gate: PoseGate = field(
-        default_factory=lambda: PoseGate(add_clean=0.05, adds_clean_gt_mask=0.5)
+        default_factory=lambda: PoseGate(add_clean=0.1, adds_clean_gt_mask=0.7)
     )
     symmetry_objects: tuple[str, ...] = ("brick", "ring")
     symmetry_gate: RecallGate = field(
