@@ -2,8 +2,8 @@
 
 1. **Mask.** The U-Net's mask head on the whole image (the object appears there at about the scale
    of the training crops; optionally at a reduced resolution, ``mask_scale``), largest connected
-   component; or a given mask (the dataset's visible
-   mask, ``--mask gt``).
+   component, then re-cut ``mask_refinements`` times around the crop's own mask; or a given mask
+   (the dataset's visible mask, ``--mask gt``).
 2. **Crop.** The square crop around the mask, resampled to the training crop size, ``K' = S K``.
 3. **Features and matches.** The U-Net on the crop; the pixels inside the crop's mask (at most
    ``max_matches``, evenly subsampled) are matched to the cloud point with the largest dot
@@ -53,6 +53,9 @@ class InferenceConfig:
         keep_fraction: fraction of the matches, best scores first, passed to PnP.
         max_matches: most crop pixels matched; a larger mask is subsampled evenly (every k-th
             masked pixel in raster order), which bounds the matching and PnP time.
+        mask_refinements: with a predicted mask, how many times the crop is re-cut around the
+            largest component of the crop's own mask head before matching (each costs one more
+            crop pass; the whole-image pass is the least reliable mask).
         mask_scale: resolution factor of the whole-image mask pass (the image is resized by it,
             the logits back to full size); below 1 the pass is cheaper and the crop's own mask
             head refines the edges.
@@ -64,6 +67,7 @@ class InferenceConfig:
     cloud_spacing: float = 0.03
     keep_fraction: float = 0.8
     max_matches: int = 400
+    mask_refinements: int = 2
     mask_scale: float = 1.0
     margin: float = 1.2
     depth_samples: int = 64
@@ -76,6 +80,8 @@ class InferenceConfig:
             raise ValueError(f"keep_fraction must be in (0, 1], got {self.keep_fraction}")
         if self.max_matches < 4:
             raise ValueError(f"max_matches must be at least 4 (PnP), got {self.max_matches}")
+        if self.mask_refinements < 0:
+            raise ValueError(f"mask_refinements must be >= 0, got {self.mask_refinements}")
         if not 0.0 < self.mask_scale <= 1.0:
             raise ValueError(f"mask_scale must be in (0, 1], got {self.mask_scale}")
 
@@ -116,6 +122,16 @@ def object_points(stage1: Stage1Model, normalised: torch.Tensor) -> np.ndarray:
     anchor_points = torch.as_tensor(stage1.bounds.from_normalised(normalised.detach().double()))
     object_from_anchor = invert_pose(stage1.anchor[None].double())[0]
     return (anchor_points @ object_from_anchor[:3, :3].T + object_from_anchor[:3, 3]).numpy()
+
+
+def _uncrop_mask(crop_mask: np.ndarray, crop: SquareCrop, shape: tuple[int, int]) -> np.ndarray:
+    """A ``(size, size)`` crop mask resampled back onto the ``(H, W)`` source image (nearest)."""
+    return cv2.warpAffine(
+        crop_mask.astype(np.uint8),
+        crop.matrix[:2],
+        (shape[1], shape[0]),
+        flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+    ).astype(bool)
 
 
 def largest_component(mask: np.ndarray) -> np.ndarray:
@@ -193,6 +209,13 @@ class PoseEstimator:
             return self._failure(mask, None, empty, seconds, start)
         crop = square_crop_around_mask(mask, self.crop_size, self.config.margin)
         features, logits = self._cnn(crop_image(image, crop))
+        for _ in range(self.config.mask_refinements if predicted else 0):
+            refined = largest_component(logits.numpy() > 0)
+            if not refined.any():
+                break
+            mask = _uncrop_mask(refined, crop, mask.shape)
+            crop = square_crop_around_mask(mask, self.crop_size, self.config.margin)
+            features, logits = self._cnn(crop_image(image, crop))
         # A given mask is used as is; a predicted one is refined by the mask head on the crop.
         crop_mask = torch.from_numpy(crop_image(mask, crop, nearest=True))
         if predicted:

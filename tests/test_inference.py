@@ -4,10 +4,15 @@ import pytest
 import torch
 
 from nerffeat_lite.bounds import Bounds
-from nerffeat_lite.crops import crop_image
+from nerffeat_lite.crops import SquareCrop, crop_image
 from nerffeat_lite.fields import GridField
 from nerffeat_lite.fields.siren import SirenField
-from nerffeat_lite.inference import InferenceConfig, PoseEstimator, largest_component
+from nerffeat_lite.inference import (
+    InferenceConfig,
+    PoseEstimator,
+    _uncrop_mask,
+    largest_component,
+)
 from nerffeat_lite.stage1 import Stage1Config, Stage1Model
 from nerffeat_lite.stage2 import Stage2Config, Stage2Model
 from nerffeat_lite.stage2_eval import FeatureCloud
@@ -88,6 +93,8 @@ def test_bad_inputs_are_named():
         InferenceConfig(max_matches=3)
     with pytest.raises(ValueError, match="mask_scale"):
         InferenceConfig(mask_scale=0.0)
+    with pytest.raises(ValueError, match="mask_refinements"):
+        InferenceConfig(mask_refinements=-1)
 
 
 def _flat_estimator(config: InferenceConfig) -> PoseEstimator:
@@ -122,3 +129,12 @@ def test_reduced_mask_pass_gives_a_full_size_mask():
     with torch.no_grad():
         logits = estimator.model.cnn(small.permute(2, 0, 1)[None])[1][0].numpy()
     np.testing.assert_array_equal(mask, largest_component(cv2.resize(logits, (40, 30)) > 0))
+
+
+def test_a_crop_mask_goes_back_onto_the_source_image():
+    mask = np.random.default_rng(2).random((40, 40)) > 0.5
+    crop = SquareCrop(center=(19.5, 19.5), side=16.0, size=16)  # covers pixels 12..27, scale 1
+    back = _uncrop_mask(crop_image(mask, crop, nearest=True), crop, mask.shape)
+    expected = np.zeros_like(mask)
+    expected[12:28, 12:28] = mask[12:28, 12:28]
+    np.testing.assert_array_equal(back, expected)
