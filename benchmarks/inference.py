@@ -11,16 +11,16 @@ given. Prints figures; asserts nothing.
 """
 
 import argparse
-import ast
 import dataclasses
 
 import numpy as np
 import torch
+from overrides import add_set_option, apply_overrides
 
 from data_synth import make_object
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
-from nerffeat_lite.inference import PoseEstimator
+from nerffeat_lite.inference import InferenceConfig, PoseEstimator
 from nerffeat_lite.pose_eval import evaluate_poses
 from nerffeat_lite.stage2_artifacts import stage2_model
 from nerffeat_lite.stage2_eval import feature_cloud
@@ -35,24 +35,13 @@ def main() -> None:
     parser.add_argument("--object", default="gadget")
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--spacing", type=float, nargs="+", default=None)
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="override an InferenceConfig field (VALUE is a Python literal); repeatable",
-    )
+    add_set_option(parser, InferenceConfig)
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
     config = preset("full")
     inference = config.inference
-    for assignment in args.set:
-        name, _, value = assignment.partition("=")
-        if name not in {f.name for f in dataclasses.fields(inference)}:
-            parser.error(f"--set {assignment}: InferenceConfig has no field {name!r}")
-        inference = dataclasses.replace(inference, **{name: ast.literal_eval(value)})
-        print(f"override: {name} = {getattr(inference, name)!r}")
+    inference = apply_overrides(inference, args.set, parser)
     root = synthetic_dataset(config.data)
     obj_id = make_object(args.object).obj_id
     model, _ = stage2_model(root, obj_id, config.stage1, config.stage2, seed=config.seed)

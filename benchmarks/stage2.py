@@ -12,18 +12,18 @@ feature field give the chance level. Prints figures; asserts nothing.
 """
 
 import argparse
-import ast
 import dataclasses
 import time
 
 import torch
+from overrides import add_set_option, apply_overrides
 
 from data_synth import make_object
 from nerffeat_lite.bop import load_models_info
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
 from nerffeat_lite.stage1_artifacts import stage1_cache_path, stage1_model
-from nerffeat_lite.stage2 import fit_stage2, untrained_stage2
+from nerffeat_lite.stage2 import Stage2Config, fit_stage2, untrained_stage2
 from nerffeat_lite.stage2_artifacts import save_stage2, stage2_cache_path
 from nerffeat_lite.stage2_eval import evaluate_stage2, feature_cloud
 from nerffeat_lite.surface import surface_maps
@@ -39,13 +39,7 @@ def main() -> None:
     parser.add_argument(
         "--threads", type=int, default=None, help="torch threads (default: torch's)"
     )
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="override a Stage2Config field (VALUE is a Python literal); repeatable",
-    )
+    add_set_option(parser, Stage2Config)
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -53,12 +47,7 @@ def main() -> None:
     stage2 = config.stage2
     if args.steps:
         stage2 = dataclasses.replace(stage2, steps=args.steps)
-    for assignment in args.set:
-        name, _, value = assignment.partition("=")
-        if name not in {f.name for f in dataclasses.fields(stage2)}:
-            parser.error(f"--set {assignment}: Stage2Config has no field {name!r}")
-        stage2 = dataclasses.replace(stage2, **{name: ast.literal_eval(value)})
-        print(f"override: {name} = {getattr(stage2, name)!r}")
+    stage2 = apply_overrides(stage2, args.set, parser)
     root = synthetic_dataset(config.data)
     obj_id = make_object(args.object).obj_id
     diameter = load_models_info(root)[obj_id].diameter
