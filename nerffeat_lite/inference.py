@@ -57,8 +57,9 @@ class InferenceConfig:
             largest component of the crop's own mask head before matching (each costs one more
             crop pass; the whole-image pass is the least reliable mask).
         mask_scale: resolution factor of the whole-image mask pass (the image is resized by it,
-            the logits back to full size); below 1 the pass is cheaper and the crop's own mask
-            head refines the edges.
+            the logits back to full size); below 1 the pass is cheaper, for images much larger
+            than the training crops. On the 160 x 120 gadget images 0.5 lost poses (ADD 0.20 ->
+            0.05, `benchmarks/inference.py --set mask_scale=0.5`), so the default is 1.
         margin: crop side over the mask box's longer side (as in training).
         depth_samples: samples per ray of the RGB-D depth render.
         pnp: PnP-RANSAC settings.
