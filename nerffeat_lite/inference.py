@@ -211,10 +211,10 @@ class PoseEstimator:
         crop = square_crop_around_mask(mask, self.crop_size, self.config.margin)
         features, logits = self._cnn(crop_image(image, crop))
         for _ in range(self.config.mask_refinements if predicted else 0):
-            refined = largest_component(logits.numpy() > 0)
-            if not refined.any():
+            refined = _uncrop_mask(largest_component(logits.numpy() > 0), crop, mask.shape)
+            if not refined.any():  # no object in the crop, or only past the image's border
                 break
-            mask = _uncrop_mask(refined, crop, mask.shape)
+            mask = refined
             crop = square_crop_around_mask(mask, self.crop_size, self.config.margin)
             features, logits = self._cnn(crop_image(image, crop))
         # A given mask is used as is; a predicted one is refined by the mask head on the crop.

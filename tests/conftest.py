@@ -41,6 +41,7 @@ def tiny_series(tmp_path_factory):
             positives_per_image=32,
             negatives=64,
             unet_widths=(4, 8),
+            unet_stem_stride=1,  # 20 px crops: too small to run the U-Net at half resolution
             siren_width=16,
             warmup_steps=5,
             surface_samples=20,

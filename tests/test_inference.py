@@ -138,3 +138,23 @@ def test_a_crop_mask_goes_back_onto_the_source_image():
     expected = np.zeros_like(mask)
     expected[12:28, 12:28] = mask[12:28, 12:28]
     np.testing.assert_array_equal(back, expected)
+
+
+def test_a_refined_mask_past_the_image_border_keeps_the_last_crop():
+    # The crop's mask head fires only on the zero padding outside the image: re-cutting would
+    # crop around nothing, so the estimator keeps its crop instead of failing.
+    estimator = _flat_estimator(InferenceConfig(mask_refinements=2))
+
+    def fake_cnn(image):
+        logits = torch.full(image.shape[:2], -1.0)
+        if image.shape[0] == 16:  # a crop: positive only in its top-left pixel, off the image
+            logits[0, 0] = 1.0
+        else:  # the whole image: the object in the top-left corner
+            logits[:4, :4] = 1.0
+        return torch.randn(*image.shape[:2], 12), logits
+
+    estimator._cnn = fake_cnn
+    rgb = np.zeros((40, 40, 3), dtype=np.uint8)
+    K = np.array([[50.0, 0, 20], [0, 50.0, 20], [0, 0, 1]])
+    prediction = estimator.predict(rgb, K)
+    assert prediction.mask[:4, :4].all() and prediction.mask.sum() == 16
