@@ -21,6 +21,7 @@ import torch.nn.functional as F
 from nerffeat_lite.bounds import estimate_bounds
 from nerffeat_lite.cameras import camera_rays
 from nerffeat_lite.infonce import info_nce
+from nerffeat_lite.prefetch import batch_stream
 from nerffeat_lite.sampling import ray_box_intersection, stratified_samples
 from nerffeat_lite.stage1 import (
     Stage1Config,
@@ -102,6 +103,7 @@ def fit_one_stage(
     masks = stage2_views.masks
     placeholder = SurfaceMaps(points=torch.zeros(*masks.shape, 3), valid=masks)
     batches = TrainingBatches(stage2_views, placeholder, stage2_config, seed)
+    stream = batch_stream(batches, stage2_config.steps)
     poses = torch.as_tensor(bounds.normalise_pose(stage2_views.world_to_camera.numpy())).float()
     K = stage2_views.K.float()
     upsampled = stage1_config.field != "grid"
@@ -117,7 +119,7 @@ def fit_one_stage(
         for group in optimizers[1].param_groups:
             group["lr"] = group["initial_lr"] * stage1_config.lr_final_factor**fraction
         geometry, _ = stage1_loss(stage1, rays, generator)
-        batch = batches.next()
+        batch = next(stream)
         index = batch.index
         origins, directions = camera_rays(K[index], poses[index], batch.pixels)
         points, hit = _expected_surface(

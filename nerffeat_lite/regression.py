@@ -23,6 +23,7 @@ import torch
 import torch.nn.functional as F
 
 from nerffeat_lite.inference import InferenceConfig, PoseEstimator, object_points
+from nerffeat_lite.prefetch import batch_stream
 from nerffeat_lite.stage1 import Stage1Model
 from nerffeat_lite.stage2 import Stage2Config, TrainingBatches, sample_features, train_steps
 from nerffeat_lite.surface import SurfaceMaps, surface_maps
@@ -89,9 +90,10 @@ def fit_regression(
         [{"params": list(model.cnn.parameters()), "lr": config.lr_cnn, "peak": config.lr_cnn}]
     )
     batches = TrainingBatches(views, surfaces, config, seed)
+    stream = batch_stream(batches, config.steps)
 
     def step_losses() -> dict[str, torch.Tensor]:
-        batch = batches.next()
+        batch = next(stream)
         augmented, points = batch.augmented, batch.points
         coordinates, mask_logits = model.cnn(augmented.images)
         predicted = sample_features(coordinates, augmented.pixels)  # (B, P, 3)

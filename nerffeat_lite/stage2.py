@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import torch
@@ -26,6 +27,7 @@ from tqdm.auto import tqdm
 from nerffeat_lite.augment import AugmentConfig, AugmentedBatch, Augmenter, background_bank
 from nerffeat_lite.fields.siren import SirenField
 from nerffeat_lite.infonce import info_nce
+from nerffeat_lite.prefetch import batch_stream
 from nerffeat_lite.stage1 import Stage1Model
 from nerffeat_lite.surface import SurfaceMaps, surface_maps
 from nerffeat_lite.unet import UNet
@@ -251,6 +253,11 @@ class TrainingBatches:
         self.surfaces, self.config = surfaces, config
         self.pool = surfaces.pool()
         self.generator = torch.Generator().manual_seed(seed)
+        # kornia draws from torch's global generator: `next` swaps in this state of its own, so
+        # the stream does not depend on what else draws (and a prefetching worker's copy,
+        # `nerffeat_lite.prefetch`, makes the same batches).
+        self._global_state = torch.Generator().manual_seed(seed + 1).get_state()
+        self._negatives = torch.Generator().manual_seed(seed + 2)
         self.augment = Augmenter(
             config.augment, background_bank(config.backgrounds, config.crop_size, seed)
         )
@@ -259,19 +266,35 @@ class TrainingBatches:
         self.batch = min(config.batch_images, len(views))
 
     def next(self) -> TrainingBatch:
-        """One batch of views, pixels drawn among their valid surface pixels."""
-        index = torch.randperm(len(self.images), generator=self.generator)[: self.batch]
-        rows, cols = _sample_pixels(
-            self.surfaces.valid[index], self.config.positives_per_image, self.generator
-        )
-        points = self.surfaces.points[index[:, None], rows, cols]
-        pixels = torch.stack([cols, rows], dim=-1).float()
-        augmented = self.augment(self.images[index], self.masks[index], pixels)
+        """One batch of views, pixels drawn among their valid surface pixels; draws only from
+        this object's random state (torch's global state is left as it was)."""
+        with torch.random.fork_rng(devices=[]):
+            torch.set_rng_state(self._global_state)
+            index = torch.randperm(len(self.images), generator=self.generator)[: self.batch]
+            rows, cols = _sample_pixels(
+                self.surfaces.valid[index], self.config.positives_per_image, self.generator
+            )
+            points = self.surfaces.points[index[:, None], rows, cols]
+            pixels = torch.stack([cols, rows], dim=-1).float()
+            augmented = self.augment(self.images[index], self.masks[index], pixels)
+            self._global_state = torch.get_rng_state()
         return TrainingBatch(augmented, points, index, pixels)
 
     def negative_points(self, count: int) -> torch.Tensor:
-        """``(count, 3)`` surface points drawn from all training views."""
-        return self.pool[torch.randint(self.pool.shape[0], (count,), generator=self.generator)]
+        """``(count, 3)`` surface points drawn from all training views (a random state apart
+        from `next`'s, so a prefetched stream leaves these draws unchanged)."""
+        return self.pool[torch.randint(self.pool.shape[0], (count,), generator=self._negatives)]
+
+
+@contextmanager
+def one_torch_thread() -> Iterator[None]:
+    """Run the block with one torch thread, then restore the process's thread count."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
 
 
 def train_steps(
@@ -300,33 +323,41 @@ def train_steps(
         callback: called as ``callback(step)`` every ``callback_every`` steps and at the end; its
             time is excluded from the clock.
         callback_every: steps between callbacks.
+
+    The steps run in one torch thread, whatever the process's setting: a second thread gains
+    little on these small tensors, the result then does not depend on the machine's core count
+    (threads change float summation order), and the spare core makes the batches ahead
+    (`nerffeat_lite.prefetch`).
     """
-    start = time.perf_counter()
-    bar = tqdm(total=config.steps, desc=description, disable=not progress)
-    for step in range(1, config.steps + 1):
-        if time.perf_counter() - start > config.max_seconds:
-            break
-        for optimizer in optimizers:
-            for group in optimizer.param_groups:
-                if "peak" in group:
-                    group["lr"] = group["peak"] * config.learning_rate_factor(step)
-        losses = step_losses()
-        for optimizer in optimizers:
-            optimizer.zero_grad(set_to_none=True)
-        losses["loss"].backward()
-        for optimizer in optimizers:
-            optimizer.step()
-        record = {name: value.item() for name, value in losses.items()}
-        history.append({"step": step, "seconds": time.perf_counter() - start, **record})
-        bar.update(1)
-        bar.set_postfix({name: f"{value:.3f}" for name, value in record.items() if name != "loss"})
-        if callback is not None and step % callback_every == 0:
-            paused = time.perf_counter()
-            callback(step)
-            start += time.perf_counter() - paused
-    bar.close()
-    if callback is not None and history:
-        callback(history[-1]["step"])
+    with one_torch_thread():
+        start = time.perf_counter()
+        bar = tqdm(total=config.steps, desc=description, disable=not progress)
+        for step in range(1, config.steps + 1):
+            if time.perf_counter() - start > config.max_seconds:
+                break
+            for optimizer in optimizers:
+                for group in optimizer.param_groups:
+                    if "peak" in group:
+                        group["lr"] = group["peak"] * config.learning_rate_factor(step)
+            losses = step_losses()
+            for optimizer in optimizers:
+                optimizer.zero_grad(set_to_none=True)
+            losses["loss"].backward()
+            for optimizer in optimizers:
+                optimizer.step()
+            record = {name: value.item() for name, value in losses.items()}
+            history.append({"step": step, "seconds": time.perf_counter() - start, **record})
+            bar.update(1)
+            bar.set_postfix(
+                {name: f"{value:.3f}" for name, value in record.items() if name != "loss"}
+            )
+            if callback is not None and step % callback_every == 0:
+                paused = time.perf_counter()
+                callback(step)
+                start += time.perf_counter() - paused
+        bar.close()
+        if callback is not None and history:
+            callback(history[-1]["step"])
 
 
 def fit_stage2(
@@ -367,9 +398,10 @@ def fit_stage2(
     model = _initial_model(stage1, config)
     optimizer = feature_optimizer(model)
     batches = TrainingBatches(views, surfaces, config, seed)
+    stream = batch_stream(batches, config.steps)
 
     def step_losses() -> dict[str, torch.Tensor]:
-        batch = batches.next()
+        batch = next(stream)
         augmented, points = batch.augmented, batch.points
         features, mask_logits = model.cnn(augmented.images)
         queries = sample_features(features, augmented.pixels)

@@ -9,7 +9,13 @@ from nerffeat_lite.bop import load_models_info
 from nerffeat_lite.cameras import project_points
 from nerffeat_lite.checkpoints import CheckpointError
 from nerffeat_lite.stage1 import Stage1Config, fit_stage1
-from nerffeat_lite.stage2 import Stage2Config, fit_stage2, sample_features, untrained_stage2
+from nerffeat_lite.stage2 import (
+    Stage2Config,
+    TrainingBatches,
+    fit_stage2,
+    sample_features,
+    untrained_stage2,
+)
 from nerffeat_lite.stage2_artifacts import (
     load_stage2,
     save_stage2,
@@ -220,3 +226,37 @@ def test_untrained_model_is_the_initialisation_of_training(stage1, views, surfac
     ):
         for (ka, va), (kb, vb) in zip(a.state_dict().items(), b.state_dict().items(), strict=True):
             assert ka == kb and torch.equal(va, vb)
+
+
+def test_the_model_does_not_depend_on_the_thread_count_or_the_prefetching_worker(
+    stage1, views, surfaces
+):
+    # Two threads: batches made ahead by a worker process; one thread: made in the loop.
+    models = []
+    threads = torch.get_num_threads()
+    try:
+        for count in (2, 1):
+            torch.set_num_threads(count)
+            models.append(
+                fit_stage2(stage1, views, TINY, seed=0, progress=False, surfaces=surfaces)
+            )
+    finally:
+        torch.set_num_threads(threads)
+    assert torch.get_num_threads() == threads
+    for a, b in zip(
+        models[0].cnn.state_dict().values(), models[1].cnn.state_dict().values(), strict=True
+    ):
+        assert torch.equal(a, b)
+    assert models[0].history[-1]["loss"] == models[1].history[-1]["loss"]
+
+
+def test_batches_leave_the_global_random_state_alone(views, surfaces):
+    batches = TrainingBatches(views, surfaces, TINY, seed=0)
+    state = torch.get_rng_state()
+    first = batches.next()
+    assert torch.equal(torch.get_rng_state(), state)
+    torch.rand(100)  # other draws between batches do not change the stream
+    second = batches.next()
+    again = TrainingBatches(views, surfaces, TINY, seed=0)
+    assert torch.equal(again.next().augmented.images, first.augmented.images)
+    assert torch.equal(again.next().augmented.images, second.augmented.images)
