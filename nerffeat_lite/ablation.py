@@ -253,6 +253,14 @@ def _uses_pipeline_data(row: AblationRow) -> bool:
     return row.train_views is None and row.masks == "gt" and row.stages == 2
 
 
+def _relative_cost(row: AblationRow) -> int:
+    """Rough training cost: 3 for a one-stage row (quick profile: 113 s), 2 for a row that
+    refits stage 1 (~95 s), 1 for one that reuses the cached stage 1 (~60 s)."""
+    if row.stages == 1:
+        return 3
+    return 1 if _uses_pipeline_data(row) else 2
+
+
 def _cached_stage1(name: str, config: SeriesConfig, progress: bool) -> None:
     root = synthetic_dataset(config.data, progress=False)
     stage1_model(root, make_object(name).obj_id, config.stage1, config.seed, progress=progress)
@@ -300,7 +308,9 @@ def run_rows(
     else:
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(workers, mp_context=context, initializer=_one_thread) as pool:
-            futures = {pool.submit(run_row, rows[k], config, False): k for k in missing}
+            # Longest first, so that two workers finish close together.
+            order = sorted(missing, key=lambda k: -_relative_cost(rows[k]))
+            futures = {pool.submit(run_row, rows[k], config, False): k for k in order}
             for future in as_completed(futures):
                 results[futures[future]] = future.result()
                 bar.update(1)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import functools
 import hashlib
 import importlib.util
 import json
@@ -66,11 +67,18 @@ def _source_file(module: str) -> Path | None:
     return None
 
 
-def _imported_names(path: Path, module: str) -> set[str]:
+def _imported_names(path: Path, module: str) -> frozenset[str]:
     """Every module name an import statement in ``path`` may load, with its parent packages."""
     package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    return _imports_in_source(path.read_bytes(), str(path), package)
+
+
+@functools.lru_cache(maxsize=256)
+def _imports_in_source(source: bytes, filename: str, package: str) -> frozenset[str]:
+    """`_imported_names` of one source text; memoised on the text, since parsing the package's
+    ~60 files took ~0.3 s per `code_version` call, and a notebook makes several."""
     names = set()
-    for node in ast.walk(ast.parse(path.read_bytes(), filename=str(path))):
+    for node in ast.walk(ast.parse(source, filename=filename)):
         if isinstance(node, ast.Import):
             names.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom):
@@ -81,7 +89,7 @@ def _imported_names(path: Path, module: str) -> set[str]:
             # ``from package import name``: name may be a submodule.
             names.update(f"{base}.{alias.name}" for alias in node.names)
     parents = {name.rsplit(".", k)[0] for name in names for k in range(1, name.count(".") + 1)}
-    return names | parents
+    return frozenset(names | parents)
 
 
 def source_files(*modules: str) -> list[tuple[str, Path]]:
