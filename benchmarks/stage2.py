@@ -37,7 +37,11 @@ def main() -> None:
     parser.add_argument("--object", default="gadget")
     parser.add_argument("--steps", type=int, default=None, help="override the profile's steps")
     parser.add_argument(
-        "--threads", type=int, default=None, help="torch threads (default: torch's)"
+        "--threads",
+        type=int,
+        default=None,
+        help="torch threads (default: torch's); the training steps always run in one, and with "
+        "more than one a worker process makes the batches ahead",
     )
     add_set_option(parser, Stage2Config)
     args = parser.parse_args()
