@@ -11,6 +11,7 @@ copies.
 
 from __future__ import annotations
 
+import multiprocessing
 from collections.abc import Iterator
 from typing import Any, Protocol
 
@@ -39,10 +40,12 @@ class _Batches(IterableDataset):
 
 
 def default_workers() -> int:
-    """1 where torch may use more than one thread (a core is spare for the worker), else 0: in
-    a one-thread process (`nerffeat_lite.ablation`'s workers run two at a time on two cores) a
-    worker would only compete for the same cores."""
-    return 1 if torch.get_num_threads() > 1 else 0
+    """1 where torch may use more than one thread (a core is spare for the worker) and processes
+    can fork, else 0: in a one-thread process (`nerffeat_lite.ablation`'s workers run two at a
+    time on two cores) a worker would only compete for the same cores, and Windows cannot fork
+    (a spawned worker would re-import everything and copy the views)."""
+    can_fork = "fork" in multiprocessing.get_all_start_methods()
+    return 1 if can_fork and torch.get_num_threads() > 1 else 0
 
 
 def batch_stream(source: BatchSource, count: int, workers: int | None = None) -> Iterator[Any]:

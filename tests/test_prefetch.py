@@ -1,3 +1,5 @@
+import multiprocessing
+
 import pytest
 import torch
 
@@ -40,13 +42,15 @@ def test_a_stream_dropped_early_stops_cleanly():
     del stream
 
 
-def test_default_workers_follow_the_thread_count():
+def test_default_workers_follow_the_thread_count_and_the_fork_support(monkeypatch):
     threads = torch.get_num_threads()
     try:
         torch.set_num_threads(1)
         assert default_workers() == 0
         torch.set_num_threads(2)
         assert default_workers() == 1
+        monkeypatch.setattr(multiprocessing, "get_all_start_methods", lambda: ["spawn"])
+        assert default_workers() == 0  # Windows: no fork, no worker
     finally:
         torch.set_num_threads(threads)
 
