@@ -13,11 +13,10 @@ import dataclasses
 import time
 
 from data_synth import make_object
-from nerffeat_lite import stage2
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
-from nerffeat_lite.prefetch import batch_stream
 from nerffeat_lite.stage1_artifacts import stage1_model
+from nerffeat_lite.stage2 import fit_stage2
 from nerffeat_lite.surface import surface_maps
 from nerffeat_lite.views import load_views
 
@@ -39,13 +38,10 @@ def main() -> None:
     losses = {0: set(), 1: set()}
     for round_ in range(2 * args.rounds):
         workers = round_ % 2
-
-        def stream(source, count, workers=workers):
-            return batch_stream(source, count, workers=workers)
-
-        stage2.batch_stream = stream  # fit_stage2 looks the name up at call time
         start = time.perf_counter()
-        model = stage2.fit_stage2(stage1, views, settings, config.seed, False, surfaces)
+        model = fit_stage2(
+            stage1, views, settings, config.seed, False, surfaces, batch_workers=workers
+        )
         seconds[workers].append(time.perf_counter() - start)
         losses[workers].add(model.history[-1]["loss"])
     for workers, label in ((0, "batches made in the loop"), (1, "batches made by a worker")):

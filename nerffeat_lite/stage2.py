@@ -369,6 +369,7 @@ def fit_stage2(
     surfaces: SurfaceMaps | None = None,
     callback: Callable[[int, Stage2Model], None] | None = None,
     callback_every: int = 100,
+    batch_workers: int | None = None,
 ) -> Stage2Model:
     """Train the feature field and the U-Net on the training views; stage 1 stays frozen.
 
@@ -386,6 +387,8 @@ def fit_stage2(
         callback: called as ``callback(step, model)`` every ``callback_every`` steps and at the
             end; its time is excluded from the history's clock.
         callback_every: steps between callbacks.
+        batch_workers: `nerffeat_lite.prefetch.batch_stream`'s ``workers`` (None: its default);
+            the model is the same either way.
 
     Returns:
         The trained `Stage2Model`.
@@ -398,7 +401,7 @@ def fit_stage2(
     model = _initial_model(stage1, config)
     optimizer = feature_optimizer(model)
     batches = TrainingBatches(views, surfaces, config, seed)
-    stream = batch_stream(batches, config.steps)
+    stream = batch_stream(batches, config.steps, batch_workers)
 
     def step_losses() -> dict[str, torch.Tensor]:
         batch = next(stream)
