@@ -25,7 +25,7 @@ import torch.nn.functional as F
 from nerffeat_lite.inference import InferenceConfig, PoseEstimator, object_points
 from nerffeat_lite.prefetch import batch_stream
 from nerffeat_lite.stage1 import Stage1Model
-from nerffeat_lite.stage2 import Stage2Config, TrainingBatches, sample_features, train_steps
+from nerffeat_lite.stage2 import Stage2Config, TrainingBatches, cnn_outputs_at, train_steps
 from nerffeat_lite.surface import SurfaceMaps, surface_maps
 from nerffeat_lite.unet import UNet
 from nerffeat_lite.views import PosedViews
@@ -95,8 +95,7 @@ def fit_regression(
     def step_losses() -> dict[str, torch.Tensor]:
         batch = next(stream)
         augmented, points = batch.augmented, batch.points
-        coordinates, mask_logits = model.cnn(augmented.images)
-        predicted = sample_features(coordinates, augmented.pixels)  # (B, P, 3)
+        predicted, mask_logits = cnn_outputs_at(model.cnn, augmented.images, augmented.pixels)
         per_pixel = F.smooth_l1_loss(predicted, points, beta=SMOOTH_L1_BETA, reduction="none")
         weights = augmented.visible.float()
         regression = (per_pixel.sum(-1) * weights).sum() / weights.sum().clamp_min(1.0)

@@ -87,14 +87,16 @@ class UNet(torch.nn.Module):
             "stem_stride": self.stem_stride,
         }
 
-    def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def strided_outputs(self, images: torch.Tensor) -> torch.Tensor:
+        """``(B, F + 1, H' / s, W' / s)``: the head's output before the final upsampling, at
+        ``1 / stem_stride`` of the input padded to ``(H', W')`` (padding at the bottom and right
+        only, so pixel coordinates of the input hold in the padded image)."""
         if images.ndim != 4 or images.shape[1] != 3:
             raise ValueError(f"images must have shape (B, 3, H, W), got {tuple(images.shape)}")
         height, width = images.shape[-2:]
         multiple = 2 ** (len(self.widths) - 1) * self.stem_stride
         pad_h, pad_w = -height % multiple, -width % multiple
         x = F.pad(images, (0, pad_w, 0, pad_h), mode="replicate") if pad_h or pad_w else images
-        padded_size = x.shape[-2:]
         if self.stem is not None:
             x = F.relu(self.stem(x))
         skips = []
@@ -106,8 +108,16 @@ class UNet(torch.nn.Module):
         for block, skip in zip(self.decoder, reversed(skips[:-1]), strict=True):
             x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
             x = block(torch.cat([x, skip], dim=1))
-        out = self.head(x)
-        if self.stem is not None:
-            out = F.interpolate(out, size=padded_size, mode="bilinear", align_corners=False)
-        out = out[..., :height, :width]
+        return self.head(x)
+
+    def upsampled(self, outputs: torch.Tensor, height: int, width: int) -> torch.Tensor:
+        """`strided_outputs` ``(B, C, h, w)`` -> ``(B, C, height, width)``: bilinear upsampling by
+        ``stem_stride`` (``align_corners=False``), cropped to the input's size."""
+        if self.stem_stride > 1:
+            size = (outputs.shape[-2] * self.stem_stride, outputs.shape[-1] * self.stem_stride)
+            outputs = F.interpolate(outputs, size=size, mode="bilinear", align_corners=False)
+        return outputs[..., :height, :width]
+
+    def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        out = self.upsampled(self.strided_outputs(images), *images.shape[-2:])
         return out[:, :-1], out[:, -1]

@@ -12,6 +12,7 @@ from nerffeat_lite.stage1 import Stage1Config, fit_stage1
 from nerffeat_lite.stage2 import (
     Stage2Config,
     TrainingBatches,
+    cnn_outputs_at,
     fit_stage2,
     sample_features,
     untrained_stage2,
@@ -24,6 +25,7 @@ from nerffeat_lite.stage2_artifacts import (
 )
 from nerffeat_lite.stage2_eval import evaluate_stage2, feature_cloud, true_surface_points
 from nerffeat_lite.surface import surface_maps, thin_points
+from nerffeat_lite.unet import UNet
 from nerffeat_lite.views import load_views
 
 STAGE1 = Stage1Config(
@@ -123,6 +125,34 @@ def test_sample_features_reads_integer_pixels_exactly():
     for b in range(2):
         for p, (u, v) in enumerate(pixels[b].long().tolist()):
             torch.testing.assert_close(sampled[b, p], images[b, :, v, u])
+
+
+@pytest.mark.parametrize(
+    "stride, size", [(1, (21, 30)), (2, (24, 24)), (2, (19, 26)), (3, (20, 17))]
+)
+def test_cnn_outputs_at_integer_pixels_equal_the_upsampled_forward(stride, size):
+    torch.manual_seed(0)
+    cnn = UNet(feature_dim=5, widths=(4, 8), stem_stride=stride)
+    images = torch.rand(2, 3, *size)
+    height, width = size
+    # Every pixel, corners and edges included (where the upsampling clamps).
+    v, u = torch.meshgrid(torch.arange(height), torch.arange(width), indexing="ij")
+    pixels = torch.stack([u, v], -1).reshape(1, -1, 2).float().expand(2, -1, -1)
+    features, logits = cnn(images)
+    sampled, sampled_logits = cnn_outputs_at(cnn, images, pixels)
+    expected = features.permute(0, 2, 3, 1).reshape(2, -1, 5)
+    torch.testing.assert_close(sampled, expected, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(sampled_logits, logits, rtol=0, atol=0)
+
+
+def test_sample_features_with_a_stride_reads_the_upsampling_source_point():
+    # 1-D ramp along u: value = column index of the low-resolution image.
+    low = torch.arange(4.0).repeat(3, 1)[None, None]  # (1, 1, 3, 4)
+    pixels = torch.tensor([[[0.0, 0.0], [1.0, 2.0], [2.5, 1.0], [7.0, 5.0]]])
+    sampled = sample_features(low, pixels, stride=2)[0, :, 0]
+    # u -> (u + 0.5) / 2 - 0.5, clamped to [0, 3]: 0 -> -0.25 (clamped 0), 1 -> 0.25, 2.5 -> 1.0,
+    # 7 -> 3.25 (clamped 3).
+    torch.testing.assert_close(sampled, torch.tensor([0.0, 0.25, 1.0, 3.0]))
 
 
 def test_true_surface_points_reproject_with_their_depth(dataset):
