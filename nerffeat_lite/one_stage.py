@@ -10,10 +10,13 @@ surface points come from the current density too, without gradient (as the pool 
 views in stage 2). The grid is upsampled at the same fraction of training as in stage 1.
 
 The one-stage run gets ``stage2.steps`` joint steps: as many feature updates as the two-stage
-pipeline, but no geometry steps before them (the two-stage pipeline runs ``stage1.steps`` more).
+pipeline, but no geometry steps before them (the two-stage pipeline runs ``stage1.steps`` more),
+within the two stages' ``max_seconds`` together.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import torch
 import torch.nn.functional as F
@@ -35,8 +38,8 @@ from nerffeat_lite.stage2 import (
     Stage2Config,
     Stage2Model,
     TrainingBatches,
+    cnn_outputs_at,
     feature_optimizer,
-    sample_features,
     train_steps,
     untrained_stage2,
 )
@@ -138,15 +141,21 @@ def fit_one_stage(
                 stage1, rays.origins[draw], rays.directions[draw], generator
             )
         negatives = model.feature_field(negative_points)
-        features, mask_logits = model.cnn(batch.augmented.images)
-        queries = sample_features(features, batch.augmented.pixels)
+        queries, mask_logits = cnn_outputs_at(
+            model.cnn, batch.augmented.images, batch.augmented.pixels
+        )
         weights = batch.augmented.visible.float() * hit.reshape(shape).float()
         contrastive = info_nce(queries, keys, negatives, weights=weights)
         mask_loss = F.binary_cross_entropy_with_logits(mask_logits, batch.augmented.masks.float())
         loss = geometry + contrastive + stage2_config.mask_weight * mask_loss
         return {"loss": loss, "geometry": geometry, "contrastive": contrastive, "mask": mask_loss}
 
-    train_steps(stage2_config, optimizers, step_losses, model.history, "one stage", progress)
+    # A joint step costs a geometry and a feature step (and renders the positives' surface): the
+    # run's safety cap is the two stages' caps together, so that it is not what ends the run.
+    joint = dataclasses.replace(
+        stage2_config, max_seconds=stage1_config.max_seconds + stage2_config.max_seconds
+    )
+    train_steps(joint, optimizers, step_losses, model.history, "one stage", progress)
     stage1.history = model.history
     model.cnn.eval()
     model.feature_field.eval()

@@ -52,3 +52,15 @@ def test_mismatched_views_are_refused(trained):
     config, _, views = trained
     with pytest.raises(ValueError, match="same views"):
         fit_one_stage(views, views.subset([0, 1]), config.stage1, config.stage2, progress=False)
+
+
+def test_the_joint_run_is_capped_by_both_stages_time_not_stage_two_alone(tiny_series):
+    config, _, root = tiny_series
+    obj_id = make_object("gadget").obj_id
+    segmented = load_views(root, obj_id, config.stage1.crop_size)
+    unsegmented = load_views(root, obj_id, config.stage2.crop_size, segment=False)
+    # Stage 2's cap alone would stop the run before its first step.
+    stage2 = dataclasses.replace(config.stage2, steps=3, warmup_steps=1, max_seconds=1e-9)
+    stage1 = dataclasses.replace(config.stage1, max_seconds=600.0)
+    model = fit_one_stage(segmented, unsegmented, stage1, stage2, seed=0, progress=False)
+    assert len(model.history) == 3
