@@ -39,7 +39,7 @@ from nerffeat_lite.config import SeriesConfig
 from nerffeat_lite.inference import PoseEstimator
 from nerffeat_lite.mask_errors import MASK_ERRORS, degrade_mask
 from nerffeat_lite.one_stage import fit_one_stage
-from nerffeat_lite.pose_eval import evaluate_poses
+from nerffeat_lite.pose_eval import evaluate_depth_correction, evaluate_poses
 from nerffeat_lite.regression import RegressionEstimator, fit_regression
 from nerffeat_lite.stage1 import fit_stage1
 from nerffeat_lite.stage1_artifacts import stage1_model
@@ -53,8 +53,6 @@ from nerffeat_lite.views import PosedViews, load_views
 __all__ = ["METHODS", "AblationRow", "evenly_spaced", "run_row", "run_rows"]
 
 METHODS = ("nerffeat", "regression")
-VARIANTS = (("rgb", False, False), ("rgb_gt_mask", True, False), ("rgbd", False, True))
-"""Inference variants of every row: ``(name, dataset's visible mask, sensor depth)``."""
 
 
 @dataclass(frozen=True)
@@ -215,9 +213,9 @@ def run_row(row: AblationRow, config: SeriesConfig, progress: bool = True) -> di
 
     Returns:
         ``{"row": ..., "label": ..., "seconds": {"stage1", "stage2", "total"}, "poses": {variant:
-        {part: summary}}, "consistency": {"identity", "any", "single"}}``: the `VARIANTS` ``rgb``
-        (predicted mask), ``rgb_gt_mask`` and ``rgbd`` (predicted mask), parts ``clean``,
-        ``occluded`` and ``all``, each
+        {part: summary}}, "consistency": {"identity", "any", "single"}}``: the variants ``rgb``
+        (predicted mask), ``rgb_gt_mask`` (the dataset's visible mask) and ``rgbd`` (``rgb``'s
+        poses corrected with the sensor depth), parts ``clean``, ``occluded`` and ``all``, each
         `nerffeat_lite.metrics.summarise`'s dict; ``consistency`` is the mean over the clean
         views of `nerffeat_lite.symmetry_bias.symmetry_consistency` (RGB).
     """
@@ -228,11 +226,11 @@ def run_row(row: AblationRow, config: SeriesConfig, progress: bool = True) -> di
     obj_id = make_object(row.object).obj_id
     start = time.perf_counter()
     estimator, seconds = _train(row, config, root, obj_id, progress)
+    rgb = evaluate_poses(estimator, root, obj_id, progress=progress)
     evaluations = {
-        variant: evaluate_poses(
-            estimator, root, obj_id, gt_mask=gt_mask, depth=depth, progress=progress
-        )
-        for variant, gt_mask, depth in VARIANTS
+        "rgb": rgb,
+        "rgb_gt_mask": evaluate_poses(estimator, root, obj_id, gt_mask=True, progress=progress),
+        "rgbd": evaluate_depth_correction(estimator, rgb, root, obj_id),
     }
     consistency = evaluation_consistency(evaluations["rgb"], root, obj_id)
     result = {

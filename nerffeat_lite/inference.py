@@ -19,6 +19,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -101,6 +102,9 @@ class PosePrediction:
             (object frame, mm); inliers: indices into them.
         depth_shift_mm: the RGB-D z correction applied (0 without depth).
         seconds: time per step (``mask``, ``cnn``, ``matching``, ``pnp``, ``depth``, ``total``).
+        crop_mask: ``(size, size)`` bool, the crop pixels taken as the object (the matched pixels
+            are drawn from them, the RGB-D correction reads the sensor depth there); None when no
+            crop was made.
     """
 
     success: bool
@@ -113,6 +117,7 @@ class PosePrediction:
     inliers: np.ndarray
     depth_shift_mm: float
     seconds: dict[str, float]
+    crop_mask: np.ndarray | None = None
 
 
 def object_points(stage1: Stage1Model, normalised: torch.Tensor) -> np.ndarray:
@@ -235,29 +240,59 @@ class PoseEstimator:
         seconds["matching"], clock = time.perf_counter() - clock, time.perf_counter()
         K_crop = crop.intrinsics(K)
         result: PnPResult = solve_pnp(points, pixels, K_crop, self.config.pnp)
-        seconds["pnp"], clock = time.perf_counter() - clock, time.perf_counter()
+        seconds["pnp"] = time.perf_counter() - clock
         if not result.success:
             return self._failure(mask, crop, (pixels, points, result.inliers), seconds, start)
-        pose = result.pose.copy()
-        shift = 0.0
-        if depth_mm is not None:
-            sensor = crop_image(depth_mm, crop, nearest=True) * crop_mask.numpy()
-            shift = self._depth_shift(pose, crop, K_crop, sensor)
-            pose[2, 3] += shift
-        seconds["depth"] = time.perf_counter() - clock
+        seconds["depth"] = 0.0
         seconds["total"] = time.perf_counter() - start
-        return PosePrediction(
+        prediction = PosePrediction(
             True,
-            pose,
+            result.pose.copy(),
             float(len(result.inliers)),
             crop,
             mask,
             pixels,
             points,
             result.inliers,
-            shift,
+            0.0,
             seconds,
+            crop_mask.numpy(),
         )
+        return prediction if depth_mm is None else self.depth_corrected(prediction, K, depth_mm)
+
+    def depth_corrected(
+        self, prediction: PosePrediction, K: np.ndarray, depth_mm: np.ndarray
+    ) -> PosePrediction:
+        """The RGB-D variant of an RGB prediction (what `predict` returns given ``depth_mm``).
+
+        The NeRF's depth is rendered at the estimated pose over the prediction's crop, and the
+        translation shifted along the camera's z axis by the median of sensor minus rendered depth
+        over the crop mask's pixels where both are known. A failed prediction is returned as is.
+
+        Args:
+            prediction: a `predict` result on the image (without depth).
+            K: ``(3, 3)`` intrinsics of the image.
+            depth_mm: ``(H, W)`` sensor depth in mm (0 = unknown).
+
+        Returns:
+            The prediction with the corrected pose, ``depth_shift_mm`` and ``seconds["depth"]``.
+        """
+        if depth_mm.shape != prediction.mask.shape:
+            raise ValueError(
+                f"depth_mm must have shape {prediction.mask.shape}, got {depth_mm.shape}"
+            )
+        if not prediction.success:
+            return prediction
+        clock = time.perf_counter()
+        crop = prediction.crop
+        sensor = crop_image(depth_mm, crop, nearest=True) * prediction.crop_mask
+        shift = self._depth_shift(prediction.pose, crop, crop.intrinsics(K), sensor)
+        pose = prediction.pose.copy()
+        pose[2, 3] += shift
+        spent = time.perf_counter() - clock
+        seconds = {**prediction.seconds, "depth": spent}
+        seconds["total"] = prediction.seconds["total"] + spent
+        return dataclasses.replace(prediction, pose=pose, depth_shift_mm=shift, seconds=seconds)
 
     def _predicted_mask(self, image: np.ndarray) -> np.ndarray:
         """``(H, W)`` bool: the largest component of the mask head's positive logits on the whole

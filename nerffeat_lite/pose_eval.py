@@ -27,7 +27,7 @@ from nerffeat_lite.bop import (
 from nerffeat_lite.inference import PosePrediction
 from nerffeat_lite.metrics import PoseErrors, pose_errors, summarise, symmetry_transforms
 
-__all__ = ["CLEAN_VISIBILITY", "PoseEvaluation", "evaluate_poses"]
+__all__ = ["CLEAN_VISIBILITY", "PoseEvaluation", "evaluate_depth_correction", "evaluate_poses"]
 
 CLEAN_VISIBILITY = 0.95
 """Test views whose object is at least this visible are "clean", the others "occluded"."""
@@ -40,6 +40,12 @@ class Estimator(Protocol):
         K: np.ndarray,
         mask: np.ndarray | None = None,
         depth_mm: np.ndarray | None = None,
+    ) -> PosePrediction: ...
+
+
+class DepthCorrecting(Protocol):
+    def depth_corrected(
+        self, prediction: PosePrediction, K: np.ndarray, depth_mm: np.ndarray
     ) -> PosePrediction: ...
 
 
@@ -99,18 +105,54 @@ def evaluate_poses(
     frames = BopDataset(root, split).frames(obj_id=obj_id, require=require)
     if not frames:
         raise ValueError(f"no images of obj_id {obj_id} in {root}/{split}")
-    info = load_models_info(root)[obj_id]
-    points = load_model_points(root, obj_id)
-    symmetries = symmetry_transforms(info)
-    predictions, errors = [], []
-    for frame in tqdm(frames, desc=f"poses obj {obj_id}", disable=not progress, leave=False):
-        prediction = estimator.predict(
+    predictions = [
+        estimator.predict(
             load_rgb(frame.rgb_path),
             frame.K,
             mask=load_mask(frame.mask_visib_path) if gt_mask else None,
             depth_mm=load_depth(frame.depth_path, frame.depth_scale) if depth else None,
         )
-        predictions.append(prediction)
+        for frame in tqdm(frames, desc=f"poses obj {obj_id}", disable=not progress, leave=False)
+    ]
+    return _scored(frames, predictions, root, obj_id)
+
+
+def evaluate_depth_correction(
+    estimator: DepthCorrecting, rgb: PoseEvaluation, root: str | Path, obj_id: int
+) -> PoseEvaluation:
+    """The RGB-D variant of an RGB evaluation, without running the CNN and PnP again.
+
+    Each found pose is corrected with its frame's sensor depth (`PoseEstimator.depth_corrected`):
+    the same poses as `evaluate_poses` with ``depth=True`` and the same mask source.
+
+    Args:
+        estimator: the estimator that made ``rgb``'s predictions.
+        rgb: `evaluate_poses`'s result without depth.
+        root: BOP dataset folder.
+        obj_id: object id.
+
+    Returns:
+        `PoseEvaluation` of the corrected poses.
+    """
+    missing = [f.im_id for f in rgb.frames if f.depth_path is None]
+    if missing:
+        raise ValueError(f"no depth image for im_id {missing[:5]} of obj_id {obj_id} in {root}")
+    predictions = [
+        estimator.depth_corrected(p, f.K, load_depth(f.depth_path, f.depth_scale))
+        for f, p in zip(rgb.frames, rgb.predictions, strict=True)
+    ]
+    return _scored(rgb.frames, predictions, root, obj_id)
+
+
+def _scored(
+    frames: list[BopFrame], predictions: list[PosePrediction], root: str | Path, obj_id: int
+) -> PoseEvaluation:
+    """Score one prediction per frame against the ground truth."""
+    info = load_models_info(root)[obj_id]
+    points = load_model_points(root, obj_id)
+    symmetries = symmetry_transforms(info)
+    errors = []
+    for frame, prediction in zip(frames, predictions, strict=True):
         pose, truth = prediction.pose, frame.T_m2c
         errors.append(
             pose_errors(

@@ -3,8 +3,12 @@ import pytest
 
 from data_synth import make_object
 from nerffeat_lite.bop import BopDataset, load_models_info
-from nerffeat_lite.inference import PosePrediction
-from nerffeat_lite.pose_eval import evaluate_poses
+from nerffeat_lite.inference import PoseEstimator, PosePrediction
+from nerffeat_lite.pose_eval import evaluate_depth_correction, evaluate_poses
+from nerffeat_lite.stage2_artifacts import stage2_model
+from nerffeat_lite.stage2_eval import feature_cloud
+from nerffeat_lite.surface import surface_maps
+from nerffeat_lite.views import load_views
 
 
 class _Oracle:
@@ -67,3 +71,29 @@ def test_the_variant_decides_what_the_estimator_sees(dataset):
     oracle = _Oracle(frames)
     evaluate_poses(oracle, root, obj_id, progress=False)
     assert oracle.calls == [(False, False)] * 4
+
+
+def test_the_depth_correction_of_an_rgb_evaluation_equals_the_rgbd_variant(
+    tiny_series, monkeypatch
+):
+    config, cache, root = tiny_series
+    monkeypatch.setenv("NERFFEAT_CACHE", str(cache))
+    obj_id = make_object("gadget").obj_id
+    model, _ = stage2_model(root, obj_id, config.stage1, config.stage2, config.seed, False)
+    views = load_views(root, obj_id, config.stage2.crop_size, segment=False)
+    surfaces = surface_maps(model.stage1, views, config.stage2.surface_samples)
+    cloud = feature_cloud(model, surfaces, config.inference.cloud_spacing)
+    estimator = PoseEstimator(model, cloud, config.inference)
+    # The dataset's masks: the tiny model's own masks find no pose.
+    rgb = evaluate_poses(estimator, root, obj_id, gt_mask=True, progress=False)
+    direct = evaluate_poses(estimator, root, obj_id, gt_mask=True, depth=True, progress=False)
+    corrected = evaluate_depth_correction(estimator, rgb, root, obj_id)
+    assert any(p.success for p in rgb.predictions)
+    for a, b, c in zip(direct.predictions, corrected.predictions, rgb.predictions, strict=True):
+        np.testing.assert_array_equal(a.pose, b.pose)
+        assert a.depth_shift_mm == b.depth_shift_mm
+        if c.success:  # only z moved, by the shift
+            np.testing.assert_array_equal(b.pose[:, :3], c.pose[:, :3])
+            assert b.pose[2, 3] == c.pose[2, 3] + b.depth_shift_mm
+    assert any(p.depth_shift_mm != 0.0 for p in corrected.predictions)
+    assert direct.summary == corrected.summary
