@@ -1,0 +1,97 @@
+"""Stage-2 step time: features sampled from the U-Net's upsampled output vs before the upsampling.
+
+Usage: .venv/bin/python benchmarks/stage2_step.py [--object gadget] [--steps 25] [--rounds 4]
+
+One full-profile training step (U-Net, feature field, InfoNCE + mask BCE, backward, Adam) on
+batches made beforehand (the augmentation is left out, as the batch worker makes it), in one
+torch thread, two ways:
+
+- ``upsampled``: `UNet.forward` (all 13 output channels upsampled to the crop size), then
+  `sample_features` at the pixels (what stage 2 did before);
+- ``strided``: `nerffeat_lite.stage2.cnn_outputs_at` (features sampled from the output before the
+  upsampling, only the mask channel upsampled; what stage 2 does).
+
+The two give the same features at integer pixels (tests/test_stage2.py). Rounds alternate so that
+the machine's drifting load hits both alike. Prints ms per step; asserts nothing.
+"""
+
+import argparse
+import time
+
+import torch
+import torch.nn.functional as F
+
+from data_synth import make_object
+from nerffeat_lite.cache import synthetic_dataset
+from nerffeat_lite.config import preset
+from nerffeat_lite.infonce import info_nce
+from nerffeat_lite.stage1_artifacts import stage1_model
+from nerffeat_lite.stage2 import (
+    TrainingBatches,
+    cnn_outputs_at,
+    feature_optimizer,
+    sample_features,
+    untrained_stage2,
+)
+from nerffeat_lite.surface import surface_maps
+from nerffeat_lite.views import load_views
+
+
+def upsampled_outputs_at(cnn, images, pixels):
+    features, mask_logits = cnn(images)
+    return sample_features(features, pixels), mask_logits
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--object", default="gadget")
+    parser.add_argument("--steps", type=int, default=25)
+    parser.add_argument("--rounds", type=int, default=4)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    config = preset("full")
+    settings = config.stage2
+    root = synthetic_dataset(config.data)
+    obj_id = make_object(args.object).obj_id
+    stage1, _ = stage1_model(root, obj_id, config.stage1, config.seed)
+    views = load_views(root, obj_id, settings.crop_size, segment=False)
+    batches = TrainingBatches(
+        views, surface_maps(stage1, views, settings.surface_samples), settings, config.seed
+    )
+    prepared = [batches.next() for _ in range(args.steps)]
+    ways = {"upsampled": upsampled_outputs_at, "strided": cnn_outputs_at}
+    models = {name: untrained_stage2(stage1, settings, config.seed) for name in ways}
+    optimizers = {name: feature_optimizer(model) for name, model in models.items()}
+
+    def step(name, batch):
+        model, augmented = models[name], batch.augmented
+        queries, mask_logits = ways[name](model.cnn, augmented.images, augmented.pixels)
+        keys = model.feature_field(batch.points)
+        negatives = model.feature_field(batches.negative_points(settings.negatives))
+        loss = info_nce(queries, keys, negatives, weights=augmented.visible.float())
+        loss = loss + F.binary_cross_entropy_with_logits(mask_logits, augmented.masks.float())
+        optimizers[name].zero_grad(set_to_none=True)
+        loss.backward()
+        optimizers[name].step()
+
+    for name in ways:  # warm-up
+        for batch in prepared[:3]:
+            step(name, batch)
+    seconds = {name: [] for name in ways}
+    for _ in range(args.rounds):
+        for name in ways:
+            start = time.perf_counter()
+            for batch in prepared:
+                step(name, batch)
+            seconds[name].append(time.perf_counter() - start)
+    print(f"{args.object}: {args.rounds} rounds x {args.steps} steps each, one thread")
+    for name, runs in seconds.items():
+        per_step = [1000 * s / args.steps for s in runs]
+        print(
+            f"  {name:9s} {sum(per_step) / len(per_step):6.1f} ms/step  "
+            f"(rounds: {', '.join(f'{ms:.1f}' for ms in per_step)})"
+        )
+
+
+if __name__ == "__main__":
+    main()
