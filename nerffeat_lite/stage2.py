@@ -73,7 +73,10 @@ class Stage2Config:
             correspondence accuracy 0.27 vs 0.19 after 600 steps on the gadget).
         lr_cnn, lr_field: peak learning rates of the U-Net and of the feature field.
         warmup_steps: linear warm-up of both learning rates.
-        lr_final_factor: after warm-up the rates decay exponentially to this fraction.
+        lr_final_factor: after warm-up the rates decay exponentially to this fraction. 0.3
+            measured best on the gadget (`benchmarks/stage2.py --set lr_final_factor=...`, 2000
+            steps, one run each): held-out accuracy 0.52 / 0.61 / 0.54 / 0.57 and IoU 0.71 /
+            0.73 / 0.73 / 0.73 at 0.1 / 0.3 / 0.5 / 1.0 (doubling ``lr_cnn`` instead: 0.50).
         mask_weight: weight of the mask BCE.
         key_noise: std of Gaussian noise added to the NeRF features in training (SurfEmb, the
             paper's code: 1e-3).
@@ -97,7 +100,7 @@ class Stage2Config:
     lr_cnn: float = 2e-3
     lr_field: float = 1e-3
     warmup_steps: int = 50
-    lr_final_factor: float = 0.1
+    lr_final_factor: float = 0.3
     mask_weight: float = 1.0
     key_noise: float = 1e-3
     surface_samples: int = 64
