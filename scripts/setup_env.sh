@@ -9,6 +9,4 @@ if [ ! -x .venv/bin/python ]; then
   "$PYTHON" -m venv .venv
 fi
 echo "[setup] installing environment.txt into .venv"
-# --no-compile: no .pyc for the ~100 packages up front (about a minute of a fresh install);
-# Python compiles the modules a run imports, once.
-.venv/bin/python -m pip install --quiet --disable-pip-version-check --no-compile -r environment.txt
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r environment.txt
