@@ -181,8 +181,9 @@ def cnn_outputs_at(
 
     The feature channels are sampled from the U-Net's output before its final upsampling
     (`sample_features` with the stem's stride), which at integer pixels gives `UNet.forward`'s
-    values; only the mask channel is upsampled. With the default stride 2 this saves ~15 % of a
-    training step (the upsampling's backward pass over 12 channels).
+    values; only the mask channel is upsampled. With the default stride 2 this saves about 10 % of
+    a training step (`benchmarks/stage2_step.py`: 63.8 vs 72.0 ms), mostly the upsampling's
+    backward pass over 12 channels.
 
     Args:
         cnn: the U-Net.
