@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -97,3 +99,11 @@ def test_the_depth_correction_of_an_rgb_evaluation_equals_the_rgbd_variant(
             assert b.pose[2, 3] == c.pose[2, 3] + b.depth_shift_mm
     assert any(p.depth_shift_mm != 0.0 for p in corrected.predictions)
     assert direct.summary == corrected.summary
+
+
+def test_the_depth_correction_refuses_frames_without_depth(dataset):
+    root, obj_id, frames = dataset
+    rgb = evaluate_poses(_Oracle(frames), root, obj_id, progress=False)
+    rgb.frames[1] = dataclasses.replace(rgb.frames[1], depth_path=None)
+    with pytest.raises(ValueError, match=f"no depth image for im_id \\[{frames[1].im_id}\\]"):
+        evaluate_depth_correction(None, rgb, root, obj_id)
