@@ -2,8 +2,8 @@
 
 The grid stores, at ``R^3`` lattice points ``x_i = -1 + 2 i / (R - 1)``, one raw density channel
 and ``C`` appearance channels. At a point ``p`` the channels are blended trilinearly from the eight
-surrounding lattice points (``torch.nn.functional.grid_sample``, ``align_corners=True``, so the
-lattice corners sit exactly on the cube's corners), then
+surrounding lattice points (`nerffeat_lite.fields.trilinear`: ``grid_sample``'s blend with
+``align_corners=True``, so the lattice corners sit exactly on the cube's corners), then
 
 * density ``sigma(p) = s * softplus(raw(p) + b)`` inside the cube and 0 outside, per unit length
   of the normalised frame, with scale ``s`` (``density_scale``) and shift ``b`` chosen so that the
@@ -28,6 +28,7 @@ import torch.nn.functional as F
 
 from nerffeat_lite.fields.base import FieldOutput
 from nerffeat_lite.fields.encoding import HarmonicEncoding
+from nerffeat_lite.fields.trilinear import trilinear
 
 __all__ = [
     "GridField",
@@ -141,10 +142,11 @@ def density_on_lattice(
 class GridField(torch.nn.Module):
     """Dense trilinear voxel grid (density + appearance) with a small colour MLP.
 
-    Storage: ``grid`` is a ``(1, 1 + C, R, R, R)`` parameter in ``grid_sample``'s layout
-    ``[batch, channel, z, y, x]`` (grid_sample reads a point's coordinates ``(x, y, z)`` as
-    ``(W, H, D)``); channel 0 is raw density, channels ``1..C`` are appearance. Both start at 0,
-    so the untrained field is a uniform fog of silhouette ``initial_silhouette`` per cube crossing.
+    Storage: ``grid`` is a ``(R, R, R, 1 + C)`` parameter indexed ``[z, y, x, channel]``
+    (`nerffeat_lite.fields.trilinear`'s layout: the lattice point of a position ``(x, y, z)`` is
+    read as ``[iz, iy, ix]``, each point's channels contiguous); channel 0 is raw density,
+    channels ``1..C`` are appearance. Both start at 0, so the untrained field is a uniform fog of
+    silhouette ``initial_silhouette`` per cube crossing.
 
     Args:
         resolution: lattice points per axis ``R`` (>= 2); the voxel edge is ``2 / (R - 1)``.
@@ -189,7 +191,7 @@ class GridField(torch.nn.Module):
         self.density_shift = density_shift_for_silhouette(
             initial_silhouette, CUBE_CROSSING, density_scale
         )
-        size = (1, 1 + self.appearance_channels) + (resolution,) * 3
+        size = (resolution,) * 3 + (1 + self.appearance_channels,)
         self.grid = torch.nn.Parameter(torch.zeros(size))
         self.direction_encoding = HarmonicEncoding(direction_harmonics, 1.0, include_input=True)
         head_inputs = self.appearance_channels + self.direction_encoding.output_dim(3)
@@ -203,7 +205,7 @@ class GridField(torch.nn.Module):
     @property
     def resolution(self) -> int:
         """Lattice points per axis ``R``."""
-        return self.grid.shape[-1]
+        return self.grid.shape[0]
 
     def config(self) -> dict:
         """Constructor arguments that rebuild this architecture (at the current resolution)."""
@@ -217,10 +219,9 @@ class GridField(torch.nn.Module):
         }
 
     def _sample(self, grid: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
-        """Trilinear blend of ``grid (1, K, R, R, R)`` at ``points (..., 3)`` -> ``(..., K)``."""
-        coords = points.reshape(1, 1, 1, -1, 3)
-        values = F.grid_sample(grid, coords, mode="bilinear", align_corners=True)
-        return values.reshape(grid.shape[1], -1).T.reshape(*points.shape[:-1], grid.shape[1])
+        """Trilinear blend of ``grid (R, R, R, K)`` at ``points (..., 3)`` -> ``(..., K)``."""
+        values = trilinear(grid, points.reshape(-1, 3))
+        return values.reshape(*points.shape[:-1], grid.shape[-1])
 
     def interpolate(self, points: torch.Tensor) -> torch.Tensor:
         """Raw grid channels blended trilinearly at ``points``.
@@ -255,7 +256,7 @@ class GridField(torch.nn.Module):
             ``(...)`` density >= 0 per unit length, 0 outside [-1, 1]^3.
         """
         check_field_inputs(points, points, self.grid)
-        raw = self._sample(self.grid[:, :1], points)[..., 0]
+        raw = self._sample(self.grid[..., :1], points)[..., 0]
         return self._activate(raw, points)
 
     def forward(self, points: torch.Tensor, directions: torch.Tensor) -> FieldOutput:
@@ -308,9 +309,12 @@ class GridField(torch.nn.Module):
                 f"new_resolution must be >= the current {self.resolution}, got {new_resolution}"
             )
         resized = F.interpolate(
-            self.grid, size=(new_resolution,) * 3, mode="trilinear", align_corners=True
+            self.grid.permute(3, 0, 1, 2)[None],  # (1, K, z, y, x)
+            size=(new_resolution,) * 3,
+            mode="trilinear",
+            align_corners=True,
         )
-        self.grid = torch.nn.Parameter(resized.contiguous())
+        self.grid = torch.nn.Parameter(resized[0].permute(1, 2, 3, 0).contiguous())
 
     def total_variation(
         self, part: Literal["all", "density", "appearance"] = "all"
@@ -329,8 +333,8 @@ class GridField(torch.nn.Module):
         channels = {"all": slice(None), "density": slice(0, 1), "appearance": slice(1, None)}
         if part not in channels:
             raise ValueError(f"part must be one of {sorted(channels)}, got {part!r}")
-        grid = self.grid[0, channels[part]]
-        terms = [grid.diff(dim=axis).square().mean() for axis in (1, 2, 3)]
+        grid = self.grid[..., channels[part]]
+        terms = [grid.diff(dim=axis).square().mean() for axis in (0, 1, 2)]
         return sum(terms) / 3.0
 
     def grid_parameters(self) -> list[torch.nn.Parameter]:

@@ -54,7 +54,7 @@ def test_interpolation_is_the_trilinear_blend():
     points = np.random.default_rng(1).uniform(-1.0, 1.0, size=(500, 3))
     points[:4] = [[-1, -1, -1], [1, 1, 1], [1, -1, 0.3], [0, 0, 0]]  # corners, faces, centre
     got = field.interpolate(torch.tensor(points, dtype=torch.float32)).detach().numpy()
-    expected = numpy_trilinear(field.grid[0].detach().double().numpy(), points)
+    expected = numpy_trilinear(field.grid.permute(3, 0, 1, 2).detach().double().numpy(), points)
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-5)
 
 
@@ -70,7 +70,7 @@ def test_density_is_the_shifted_softplus_of_the_blend():
 
 def test_density_grid_at_own_resolution_is_the_activated_grid_in_xyz_order():
     field = random_field()
-    expected = field.density_scale * F.softplus(field.grid[0, 0] + field.density_shift)
+    expected = field.density_scale * F.softplus(field.grid[..., 0] + field.density_shift)
     got = field.density_grid()
     assert got.shape == (6, 6, 6)
     torch.testing.assert_close(got, expected.permute(2, 1, 0).detach(), atol=1e-5, rtol=1e-5)
@@ -79,7 +79,7 @@ def test_density_grid_at_own_resolution_is_the_activated_grid_in_xyz_order():
 def test_density_grid_first_index_runs_along_x():
     field = GridField(resolution=4, appearance_channels=1)
     with torch.no_grad():
-        field.grid[0, 0] = torch.arange(4.0)[None, None, :]  # grows with the x index (W)
+        field.grid[..., 0] = torch.arange(4.0)  # grows with the x index (the grid is [z, y, x])
     densities = field.density_grid(7)
     assert (densities.diff(dim=0) > 0).all()
     torch.testing.assert_close(densities.diff(dim=1), torch.zeros(7, 6, 7))
@@ -112,7 +112,7 @@ def test_upsample_keeps_the_field_at_the_new_lattice_points():
     before = field(lattice, directions)
     field.upsample(9)
     after = field(lattice, directions)
-    assert field.resolution == 9 and field.grid.shape == (1, 4, 9, 9, 9)
+    assert field.resolution == 9 and field.grid.shape == (9, 9, 9, 4)
     torch.testing.assert_close(after.density, before.density, atol=1e-4, rtol=1e-5)
     torch.testing.assert_close(after.colour, before.colour, atol=1e-5, rtol=0)
     assert field.grid.requires_grad and field.grid in list(field.parameters())
@@ -123,7 +123,7 @@ def test_upsample_keeps_a_linear_field_everywhere():
     coords = cube_lattice(3)  # [ix, iy, iz] order; the grid is [z, y, x]
     with torch.no_grad():
         linear = 0.3 * coords[..., 0] - 0.7 * coords[..., 1] + 0.2 * coords[..., 2]
-        field.grid[0, :] = linear.permute(2, 1, 0)
+        field.grid[:] = linear.permute(2, 1, 0)[..., None]
     points = 2 * torch.rand(300, 3) - 1
     before = field.interpolate(points).detach()
     field.upsample(8)
@@ -139,8 +139,8 @@ def test_total_variation():
     field = GridField(resolution=5, appearance_channels=2)
     assert field.total_variation().item() == 0.0
     with torch.no_grad():
-        field.grid[0, :] = 0.5 * torch.arange(5.0)  # a ramp of step 0.5 along x, every channel
-        field.grid[0, 1:] *= 2.0  # appearance steps 1.0
+        field.grid[:] = 0.5 * torch.arange(5.0)[:, None]  # a ramp of step 0.5 along x, all channels
+        field.grid[..., 1:] *= 2.0  # appearance steps 1.0
     assert field.total_variation("density").item() == pytest.approx(0.25 / 3)
     assert field.total_variation("appearance").item() == pytest.approx(1.0 / 3)
     assert field.total_variation().item() == pytest.approx((0.25 + 2 * 1.0) / 3 / 3)
