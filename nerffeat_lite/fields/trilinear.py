@@ -20,22 +20,26 @@ import torch.nn.functional as F
 
 __all__ = ["trilinear"]
 
-# The 8 corner offsets (x, y, z) of a lattice cell.
-_CORNERS = torch.tensor([[a, b, c] for c in (0, 1) for b in (0, 1) for a in (0, 1)])
-
-
 def _corner_rows(points: torch.Tensor, resolution: int) -> tuple[torch.Tensor, torch.Tensor]:
     """``(P, 8)`` row indices into the ``[z, y, x]``-flattened lattice and ``(P, 8)`` weights of
-    ``(P, 3)`` points; corners outside the lattice get weight 0 (and a valid row, 0)."""
+    ``(P, 3)`` points; corners outside the lattice get weight 0 (and a valid row).
+
+    Per axis the two neighbours ``floor(u), floor(u) + 1`` of the lattice index ``u`` have the
+    weights ``1 - t, t``; the eight corners are their outer products, ordered x fastest.
+    """
     u = (points + 1.0) * ((resolution - 1) / 2.0)  # continuous lattice index per axis
     base = u.floor()
     t = u - base
-    corner = base.long()[:, None, :] + _CORNERS  # (P, 8, 3)
-    weights = torch.where(_CORNERS.bool(), t[:, None, :], 1.0 - t[:, None, :]).prod(dim=-1)
-    inside = ((corner >= 0) & (corner < resolution)).all(dim=-1)
-    corner = corner.clamp(0, resolution - 1)
-    rows = (corner[..., 2] * resolution + corner[..., 1]) * resolution + corner[..., 0]
-    return torch.where(inside, rows, 0), torch.where(inside, weights, 0.0)
+    index = base.long()[..., None] + torch.arange(2)  # (P, 3, 2): per axis, lower and upper
+    weight = torch.stack([1.0 - t, t], dim=-1)
+    weight = weight * ((index >= 0) & (index < resolution))  # zero padding
+    index = index.clamp(0, resolution - 1)
+    x, y, z = index.unbind(dim=1)
+    wx, wy, wz = weight.unbind(dim=1)
+    rows = (z[:, :, None, None] * resolution + y[:, None, :, None]) * resolution
+    rows = rows + x[:, None, None, :]
+    weights = wz[:, :, None, None] * wy[:, None, :, None] * wx[:, None, None, :]
+    return rows.reshape(-1, 8), weights.reshape(-1, 8)
 
 
 class _WeightedRows(torch.autograd.Function):
