@@ -1,6 +1,7 @@
 """Stage-1 targets: held-out PSNR / IoU / time per object, and the paper's field side by side.
 
 Usage: .venv/bin/python benchmarks/stage1.py [--objects gadget brick ring] [--threads N]
+       [--set NAME=VALUE ...] [--no-paper]
 
 For each object: fit the full-profile stage 1 on its 60 training views, then report the held-out
 PSNR (whole crop and object pixels), mask IoU, depth error and mesh Chamfer distance on the clean
@@ -13,11 +14,12 @@ import argparse
 import dataclasses
 
 import torch
+from overrides import add_set_option, apply_overrides
 
 from data_synth import make_object
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
-from nerffeat_lite.stage1 import fit_stage1
+from nerffeat_lite.stage1 import Stage1Config, fit_stage1
 from nerffeat_lite.stage1_eval import chamfer_to_model, evaluate_stage1, object_mesh
 from nerffeat_lite.views import load_views
 
@@ -42,9 +44,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--objects", nargs="+", default=["gadget", "brick", "ring"])
     parser.add_argument("--threads", type=int, default=torch.get_num_threads())
+    parser.add_argument(
+        "--no-paper", action="store_true", help="skip the paper-configuration comparison"
+    )
+    add_set_option(parser, Stage1Config)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     config = preset("full")
+    config = dataclasses.replace(config, stage1=apply_overrides(config.stage1, args.set, parser))
     root = synthetic_dataset(config.data)
     print(
         f"torch {torch.__version__}, {torch.get_num_threads()} threads; stage 1 = "
@@ -84,7 +91,7 @@ def main() -> None:
             f"{name:8} {model.history[-1]['seconds']:8.1f} {m.psnr:6.2f} {m.psnr_object:9.2f} "
             f"{m.iou:6.3f} {m.depth_error_mm:9.2f} {chamfer:11.2f}"
         )
-    if "gadget" not in logs:
+    if "gadget" not in logs or args.no_paper:
         return
     grid_model, grid_log, views, held_out = logs["gadget"]
     budget = grid_model.history[-1]["seconds"]

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["SquareCrop", "crop_image", "square_crop_around_mask"]
+__all__ = ["SquareCrop", "crop_image", "crop_mask", "square_crop_around_mask"]
 
 
 @dataclass(frozen=True)
@@ -80,9 +80,9 @@ def crop_image(image: np.ndarray, crop: SquareCrop, nearest: bool = False) -> np
     """Resample an image into a crop (zeros outside the source).
 
     Args:
-        image: ``(H, W)`` or ``(H, W, C)`` array (masks: pass ``nearest=True``).
+        image: ``(H, W)`` or ``(H, W, C)`` array (binary masks: `crop_mask`).
         crop: the crop.
-        nearest: nearest-neighbour sampling (for masks and ids) instead of bilinear.
+        nearest: nearest-neighbour sampling (for depth and ids) instead of bilinear.
 
     Returns:
         ``(size, size)`` or ``(size, size, C)`` array of the input's dtype.
@@ -95,3 +95,25 @@ def crop_image(image: np.ndarray, crop: SquareCrop, nearest: bool = False) -> np
         source, crop.matrix[:2], (crop.size, crop.size), flags=flags, borderValue=0
     )
     return out.astype(bool) if image.dtype == bool else out
+
+
+def crop_mask(mask: np.ndarray, crop: SquareCrop) -> np.ndarray:
+    """Resample a binary mask into a crop: the bilinear blend of its 0/1 values, above 0.5.
+
+    A crop usually enlarges the object (a 40 px object fills most of a 64 px crop), and
+    nearest-neighbour sampling then turns the mask's edge into steps of the source pixels;
+    the blend's 0.5 level follows the edge between them. Against the object's true silhouette
+    (the mesh rendered at the crop camera), on the 20 clean 160 x 120 test views per object
+    cropped to 64 px: IoU gadget 0.976 vs 0.969 nearest, brick 0.980 vs 0.976, ring 0.977 vs
+    0.972.
+
+    Args:
+        mask: ``(H, W)`` bool (or 0/1) mask.
+        crop: the crop.
+
+    Returns:
+        ``(size, size)`` bool mask.
+    """
+    if mask.ndim != 2:
+        raise ValueError(f"mask must have shape (H, W), got {mask.shape}")
+    return crop_image(mask.astype(np.float32), crop) > 0.5

@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 from nerffeat_lite.cameras import invert_pose
-from nerffeat_lite.crops import SquareCrop, crop_image, square_crop_around_mask
+from nerffeat_lite.crops import SquareCrop, crop_image, crop_mask, square_crop_around_mask
 from nerffeat_lite.pnp import PnPConfig, PnPResult, solve_pnp
 from nerffeat_lite.render_image import render_image
 from nerffeat_lite.stage1 import UNIT_BOX, Stage1Model
@@ -130,10 +130,10 @@ def object_points(stage1: Stage1Model, normalised: torch.Tensor) -> np.ndarray:
     return (anchor_points @ object_from_anchor[:3, :3].T + object_from_anchor[:3, 3]).numpy()
 
 
-def _uncrop_mask(crop_mask: np.ndarray, crop: SquareCrop, shape: tuple[int, int]) -> np.ndarray:
+def _uncrop_mask(mask_in_crop: np.ndarray, crop: SquareCrop, shape: tuple[int, int]) -> np.ndarray:
     """A ``(size, size)`` crop mask resampled back onto the ``(H, W)`` source image (nearest)."""
     return cv2.warpAffine(
-        crop_mask.astype(np.uint8),
+        mask_in_crop.astype(np.uint8),
         crop.matrix[:2],
         (shape[1], shape[0]),
         flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
@@ -223,11 +223,11 @@ class PoseEstimator:
             crop = square_crop_around_mask(mask, self.crop_size, self.config.margin)
             features, logits = self._cnn(crop_image(image, crop))
         # A given mask is used as is; a predicted one is refined by the mask head on the crop.
-        crop_mask = torch.from_numpy(crop_image(mask, crop, nearest=True))
+        pixels_mask = torch.from_numpy(crop_mask(mask, crop))
         if predicted:
-            crop_mask = crop_mask & (logits > 0)
+            pixels_mask = pixels_mask & (logits > 0)
         seconds["cnn"], clock = time.perf_counter() - clock, time.perf_counter()
-        rows, cols = torch.nonzero(crop_mask, as_tuple=True)
+        rows, cols = torch.nonzero(pixels_mask, as_tuple=True)
         if len(rows) > self.config.max_matches:
             every = torch.linspace(0, len(rows) - 1, self.config.max_matches).round().long()
             rows, cols = rows[every], cols[every]
@@ -256,7 +256,7 @@ class PoseEstimator:
             result.inliers,
             0.0,
             seconds,
-            crop_mask.numpy(),
+            pixels_mask.numpy(),
         )
         return prediction if depth_mm is None else self.depth_corrected(prediction, K, depth_mm)
 

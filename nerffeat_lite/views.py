@@ -17,7 +17,7 @@ import torch
 
 from nerffeat_lite.bop import BopDataset, BopError, load_depth, load_mask, load_rgb, validate
 from nerffeat_lite.cameras import invert_pose
-from nerffeat_lite.crops import crop_image, square_crop_around_mask
+from nerffeat_lite.crops import crop_image, crop_mask, square_crop_around_mask
 from nerffeat_lite.poses import relative_to_anchor
 
 __all__ = ["PosedViews", "load_views"]
@@ -113,7 +113,7 @@ def load_views(
         if not mask.any():
             raise BopError(frame.mask_visib_path, "mask is empty: the object is not visible")
         crop = square_crop_around_mask(mask, size=crop_size, margin=margin)
-        mask_crop = crop_image(mask, crop, nearest=True)
+        mask_crop = crop_mask(mask, crop)
         rgb = load_rgb(frame.rgb_path)
         if segment:
             # Segment, resample, segment again: no background colour bleeds into the object's

@@ -2,7 +2,7 @@ import cv2
 import numpy as np
 import pytest
 
-from nerffeat_lite.crops import SquareCrop, crop_image, square_crop_around_mask
+from nerffeat_lite.crops import SquareCrop, crop_image, crop_mask, square_crop_around_mask
 
 K = np.array([[300.0, 0.0, 330.2], [0.0, 301.0, 242.7], [0.0, 0.0, 1.0]])
 
@@ -68,3 +68,37 @@ def test_square_crop_around_mask_centres_the_box_with_margin():
 def test_empty_mask_is_rejected():
     with pytest.raises(ValueError, match="empty"):
         square_crop_around_mask(np.zeros((4, 4), bool), size=8)
+
+
+def test_an_enlarged_mask_edge_lies_half_way_between_the_source_pixels():
+    mask = np.zeros((40, 40), bool)
+    mask[:, :21] = True  # columns 0..20: the edge lies at u = 20.5 in source pixels
+    crop = SquareCrop(center=(20.13, 20.0), side=10.0, size=30)  # 3x enlargement
+    source_u = (np.arange(30) - 14.5) / 3.0 + 20.13  # crop column centres in source pixels
+    cropped = crop_mask(mask, crop)
+    assert cropped.dtype == bool
+    np.testing.assert_array_equal(cropped, np.broadcast_to(source_u < 20.5, (30, 30)))
+
+
+def test_a_mask_crop_at_scale_one_is_the_source_window():
+    mask = np.random.default_rng(3).random((40, 40)) > 0.5
+    crop = SquareCrop(center=(19.5, 19.5), side=16.0, size=16)  # pixels 12..27, scale 1
+    np.testing.assert_array_equal(crop_mask(mask, crop), mask[12:28, 12:28])
+
+
+def test_enlarged_discs_are_closer_to_the_true_discs_than_with_nearest_sampling():
+    rng = np.random.default_rng(0)
+    crop = SquareCrop(center=(20.0, 20.0), side=30.0, size=64)  # enlarged 64 / 30 times
+    source = (np.arange(64) - 31.5) * (30.0 / 64) + 20.0  # crop pixel centres in source pixels
+    v, u = np.mgrid[0:40, 0:40]
+    gains = []
+    for _ in range(20):
+        centre, radius = rng.uniform(18.0, 22.0, 2), rng.uniform(6.0, 12.0)
+        mask = np.hypot(u - centre[0], v - centre[1]) < radius  # sampled at the source pixels
+        truth = np.hypot(source[None, :] - centre[0], source[:, None] - centre[1]) < radius
+
+        def iou(a, truth=truth):
+            return (a & truth).sum() / (a | truth).sum()
+
+        gains.append(iou(crop_mask(mask, crop)) - iou(crop_image(mask, crop, nearest=True)))
+    assert min(gains) > 0 and np.mean(gains) > 0.01

@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from nerffeat_lite.bounds import Bounds
-from nerffeat_lite.crops import SquareCrop, crop_image
+from nerffeat_lite.crops import SquareCrop, crop_image, crop_mask
 from nerffeat_lite.fields import GridField
 from nerffeat_lite.fields.siren import SirenField
 from nerffeat_lite.inference import (
@@ -111,7 +111,7 @@ def test_large_masks_are_subsampled_evenly_to_max_matches():
     K = np.array([[50.0, 0, 20], [0, 50.0, 20], [0, 0, 1]])
     prediction = estimator.predict(rgb, K, mask=mask)
     # Expected: every k-th masked crop pixel in raster order, k = (count - 1) / 19.
-    rows, cols = np.nonzero(crop_image(mask, prediction.crop, nearest=True))
+    rows, cols = np.nonzero(crop_mask(mask, prediction.crop))
     every = np.round(np.linspace(0, len(rows) - 1, 20)).astype(int)
     expected = {(int(c), int(r)) for r, c in zip(rows[every], cols[every], strict=True)}
     assert len(rows) > 20 and {tuple(map(int, p)) for p in prediction.pixels} == expected

@@ -20,6 +20,7 @@ import torch.nn.functional as F
 
 __all__ = ["trilinear"]
 
+
 def _corner_rows(points: torch.Tensor, resolution: int) -> tuple[torch.Tensor, torch.Tensor]:
     """``(P, 8)`` row indices into the ``[z, y, x]``-flattened lattice and ``(P, 8)`` weights of
     ``(P, 3)`` points; corners outside the lattice get weight 0 (and a valid row).
