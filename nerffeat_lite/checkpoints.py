@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import os
 from collections import OrderedDict
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import torch
@@ -32,6 +34,7 @@ __all__ = [
     "CheckpointError",
     "cached_artifact_path",
     "load_checkpoint",
+    "rebuilding",
     "save_checkpoint",
 ]
 
@@ -151,6 +154,34 @@ def load_checkpoint(path: str | os.PathLike[str]) -> dict:
     if not isinstance(data.get("payload"), dict):
         raise CheckpointError(path, "checkpoint has no payload dict")
     return data["payload"]
+
+
+@contextmanager
+def rebuilding(path: str | os.PathLike[str]) -> Iterator[None]:
+    """Report a payload that does not rebuild its model as a `CheckpointError` naming the file.
+
+    A checkpoint that reads but was written by another version of the models (another layout of
+    a parameter, a renamed setting, a missing entry) fails inside ``load_state_dict``, a config
+    constructor or a dict lookup; inside this block such an error becomes one line naming the
+    file, for example::
+
+        with rebuilding(path):
+            field.load_state_dict(payload["field_state"])
+
+    Raises:
+        CheckpointError: for a KeyError, TypeError, ValueError or RuntimeError raised in the block.
+    """
+    try:
+        yield
+    except CheckpointError:
+        raise
+    except (KeyError, TypeError, ValueError, RuntimeError) as err:
+        detail = " ".join(str(err).split())[:300]  # load_state_dict puts the shapes on line 2
+        raise CheckpointError(
+            path,
+            f"does not fit this version's models (written by another version?): "
+            f"{type(err).__name__}: {detail}",
+        ) from err
 
 
 def cached_artifact_path(kind: str, key: str) -> Path:

@@ -18,6 +18,7 @@ from nerffeat_lite.checkpoints import (
     CheckpointError,
     cached_artifact_path,
     load_checkpoint,
+    rebuilding,
     save_checkpoint,
 )
 from nerffeat_lite.stage1 import FIELD_CLASSES, Stage1Config, Stage1Model, fit_stage1
@@ -46,22 +47,24 @@ def load_stage1(path: str | Path) -> Stage1Model:
     """Read a model written by `save_stage1` (``torch.load(weights_only=True)``).
 
     Raises:
-        CheckpointError: for a missing, corrupted or foreign file.
+        CheckpointError: for a missing, corrupted or foreign file, or one whose weights do not
+            fit this version's field.
     """
     payload = load_checkpoint(path)
     if payload.get("kind") != "stage1":
         raise CheckpointError(path, "not a stage-1 checkpoint")
-    config = Stage1Config(**payload["config"])
-    field = FIELD_CLASSES[config.field](**payload["field_config"])
-    field.load_state_dict(payload["field_state"])
-    field.eval()
-    return Stage1Model(
-        field=field,
-        bounds=Bounds.from_dict(payload["bounds"]),
-        anchor=payload["anchor"],
-        config=config,
-        history=payload["history"],
-    )
+    with rebuilding(path):
+        config = Stage1Config(**payload["config"])
+        field = FIELD_CLASSES[config.field](**payload["field_config"])
+        field.load_state_dict(payload["field_state"])
+        model = Stage1Model(
+            field=field.eval(),
+            bounds=Bounds.from_dict(payload["bounds"]),
+            anchor=payload["anchor"],
+            config=config,
+            history=payload["history"],
+        )
+    return model
 
 
 def stage1_cache_path(root: str | Path, obj_id: int, config: Stage1Config, seed: int) -> Path:

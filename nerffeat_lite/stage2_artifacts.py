@@ -17,6 +17,7 @@ from nerffeat_lite.checkpoints import (
     CheckpointError,
     cached_artifact_path,
     load_checkpoint,
+    rebuilding,
     save_checkpoint,
 )
 from nerffeat_lite.fields.siren import SirenField
@@ -68,23 +69,24 @@ def load_stage2(path: str | Path, stage1: Stage1Model | None = None) -> Stage2Mo
         stage1: its stage-1 model if already loaded; otherwise read from the recorded path.
 
     Raises:
-        CheckpointError: for a missing, corrupted or foreign file.
+        CheckpointError: for a missing, corrupted or foreign file, or one whose weights do not
+            fit this version's networks.
     """
     payload = load_checkpoint(path)
     if payload.get("kind") != "stage2":
         raise CheckpointError(path, "not a stage-2 checkpoint")
     stage1 = stage1 if stage1 is not None else load_stage1(payload["stage1_path"])
-    config = Stage2Config(**payload["config"])
-    feature_field = SirenField(**payload["feature_field_config"])
-    feature_field.load_state_dict(payload["feature_field_state"])
-    cnn_config = payload["cnn_config"]
-    cnn = UNet(
-        cnn_config["feature_dim"], tuple(cnn_config["widths"]), cnn_config.get("stem_stride", 1)
-    )
-    cnn.load_state_dict(payload["cnn_state"])
-    feature_field.eval()
-    cnn.eval()
-    return Stage2Model(stage1, feature_field, cnn, config, payload["history"])
+    with rebuilding(path):
+        config = Stage2Config(**payload["config"])
+        feature_field = SirenField(**payload["feature_field_config"])
+        feature_field.load_state_dict(payload["feature_field_state"])
+        cnn_config = payload["cnn_config"]
+        cnn = UNet(
+            cnn_config["feature_dim"], tuple(cnn_config["widths"]), cnn_config.get("stem_stride", 1)
+        )
+        cnn.load_state_dict(payload["cnn_state"])
+        history = payload["history"]
+    return Stage2Model(stage1, feature_field.eval(), cnn.eval(), config, history)
 
 
 def stage2_cache_path(

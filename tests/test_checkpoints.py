@@ -10,6 +10,7 @@ from nerffeat_lite.checkpoints import (
     CheckpointError,
     cached_artifact_path,
     load_checkpoint,
+    rebuilding,
     save_checkpoint,
 )
 
@@ -158,3 +159,16 @@ def test_error_message_is_one_line():
     error = CheckpointError("a/b.pt", "line one\nline two")
     assert str(error) == "a/b.pt: line one line two"
     assert isinstance(error, ValueError)
+
+
+def test_rebuilding_reports_a_payload_that_does_not_fit_and_lets_bugs_through(tmp_path):
+    path = tmp_path / "model.pt"
+    payload = {"config": {}}
+    does_not_fit = pytest.raises(CheckpointError, match="model.pt: does not fit .* KeyError: 'cnn'")
+    with does_not_fit, rebuilding(path):
+        payload["cnn"]
+    own = pytest.raises(CheckpointError, match="^elsewhere.pt: its own problem$")
+    with own, rebuilding(path):
+        raise CheckpointError("elsewhere.pt", "its own problem")
+    with pytest.raises(ZeroDivisionError), rebuilding(path):
+        payload["ratio"] = 1 / len(payload["config"])

@@ -22,6 +22,7 @@ import torch
 from data_synth import SynthConfig, generate_dataset
 from nerffeat_lite import cli
 from nerffeat_lite.bop import HEADER, BopDataset, PoseEstimate, read_results_csv, write_results_csv
+from nerffeat_lite.checkpoints import load_checkpoint, save_checkpoint
 from nerffeat_lite.config import preset
 from nerffeat_lite.inference import PoseEstimator
 from nerffeat_lite.stage1 import Stage1Config
@@ -245,6 +246,7 @@ PREDICT_CASES = {
     "missing run": "missing folder",
     "empty run folder": "not a run folder (no run.json",
     "corrupted stage2.pt": "cannot read checkpoint",
+    "stage1.pt of another version": "does not fit this version's models",
     "malformed run.json": "malformed JSON",
     "unknown profile in run.json": "profile must be one of",
     "obj_id mismatch": "trained for obj_id 1, not 2",
@@ -278,6 +280,11 @@ def test_predict_bad_input(capsys, fitted, test_only, tmp_path, case, fragment):
     elif case == "corrupted stage2.pt":
         run = _copy(fitted.run, tmp_path / "run")
         (run / "stage2.pt").write_bytes(b"not a checkpoint")
+    elif case == "stage1.pt of another version":
+        run = _copy(fitted.run, tmp_path / "run")
+        payload = load_checkpoint(run / "stage1.pt")
+        payload["field_state"]["grid"] = payload["field_state"]["grid"][None]  # one more axis
+        save_checkpoint(run / "stage1.pt", payload)
     elif case == "malformed run.json":
         run = _copy(fitted.run, tmp_path / "run")
         (run / "run.json").write_text("{")

@@ -9,7 +9,7 @@ import torch
 from data_synth import SynthConfig, generate_dataset, make_object
 from nerffeat_lite.bop import BopError
 from nerffeat_lite.cameras import project_points
-from nerffeat_lite.checkpoints import CheckpointError
+from nerffeat_lite.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
 from nerffeat_lite.stage1 import Stage1Config, fit_stage1, pseudo_huber
 from nerffeat_lite.stage1_artifacts import load_stage1, save_stage1, stage1_cache_path, stage1_model
 from nerffeat_lite.stage1_eval import chamfer_to_model, evaluate_stage1, render_views
@@ -100,6 +100,22 @@ def test_corrupted_checkpoint_gives_a_one_line_error_naming_the_file(tmp_path, f
     with pytest.raises(CheckpointError, match="stage1.pt") as error:
         load_stage1(path)
     assert "\n" not in str(error.value)
+
+
+def test_a_checkpoint_of_another_version_gives_a_one_line_error_naming_the_file(tmp_path, fitted):
+    path = tmp_path / "stage1.pt"
+    save_stage1(fitted, path)
+    payload = load_checkpoint(path)
+    # The grid field's layout before the channels-last lattice: (1, K, R, R, R).
+    payload["field_state"]["grid"] = payload["field_state"]["grid"].permute(3, 0, 1, 2)[None]
+    save_checkpoint(path, payload)
+    with pytest.raises(CheckpointError, match="stage1.pt: does not fit") as error:
+        load_stage1(path)
+    assert "\n" not in str(error.value)
+    payload["config"]["renamed_setting"] = 1
+    save_checkpoint(path, payload)
+    with pytest.raises(CheckpointError, match="TypeError"):
+        load_stage1(path)
 
 
 def test_changed_configuration_misses_the_cache(tmp_path, monkeypatch, dataset):
