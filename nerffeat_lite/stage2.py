@@ -63,7 +63,12 @@ class Stage2Config:
             batch's images (the paper draws 1024 per image; sharing costs ``batch_images`` times
             fewer feature-field evaluations for the same number of negatives per pixel).
         feature_dim: feature size (the paper: 12).
-        unet_widths: U-Net channels per level, finest first.
+        unet_widths: U-Net channels per level, finest first. The finest level feeds the head
+            its 12 features and mask logit, so its width is the bottleneck: after 1000 steps
+            (`benchmarks/stage2.py --steps 1000 --set unet_widths=...`, one run each) held-out
+            accuracy / IoU were 0.36 / 0.65 with (16, 32, 64), 0.54 / 0.72 with (32, 32, 64),
+            0.54 / 0.75 with (48, 32, 64) and 0.49 / 0.71 with (32, 64, 128), the last two at
+            1.3 and 1.6 times the step time of (32, 32, 64).
         unet_stem_stride: the U-Net's input stride (`nerffeat_lite.unet.UNet`): 2 runs it at
             half resolution, about twice as fast per step on 2 cores; in the same time, 2000 such
             steps reached correspondence accuracy 0.65 on the gadget against 0.36 for 1000
@@ -92,7 +97,7 @@ class Stage2Config:
     positives_per_image: int = 256
     negatives: int = 512
     feature_dim: int = 12
-    unet_widths: tuple[int, ...] = (16, 32, 64)
+    unet_widths: tuple[int, ...] = (32, 32, 64)
     unet_stem_stride: int = 2
     siren_width: int = 256
     siren_layers: int = 2

@@ -30,6 +30,18 @@ def test_initialisation_follows_siren():
     assert float(h.std()) == pytest.approx(2**-0.5, abs=0.08)
 
 
+def test_output_channels_start_with_unit_variance():
+    # U(-a, a) with a = sqrt(6 / n) has variance 2 / n; over n inputs of mean square about 1/2
+    # each output channel has a mean square of about 1 (the output layer is not divided by
+    # omega0, which would make it 1 / omega0**2).
+    torch.manual_seed(0)
+    field = SirenField(feature_dim=12, width=256, omega0=10.0)
+    assert field.output.weight.abs().max() <= math.sqrt(6.0 / 256)
+    with torch.no_grad():
+        features = field(torch.rand(8192, 3) * 2 - 1)
+    assert float(features.square().mean()) == pytest.approx(1.0, rel=0.3)
+
+
 def test_featured_field_keeps_geometry_and_adds_features():
     box = ConstantBox(2.0, (-0.5, -0.5, -0.5), (0.5, 0.5, 0.5))
     features = SirenField(feature_dim=5, width=8)
