@@ -156,7 +156,7 @@ class SeriesConfig:
     stage1_objects: tuple[str, ...] = ("gadget", "brick", "ring")
     stage2: Stage2Config = field(default_factory=Stage2Config)
     stage2_gate: CorrespondenceGate = field(
-        default_factory=lambda: CorrespondenceGate(accuracy=0.5, iou=0.65)
+        default_factory=lambda: CorrespondenceGate(accuracy=0.65, iou=0.75)
     )
     inference: InferenceConfig = field(default_factory=InferenceConfig)
     inference_gate: PoseGate = field(
