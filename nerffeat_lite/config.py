@@ -126,7 +126,7 @@ class SeriesConfig:
         stage1_comparison_seconds: wall-time budget of the grid vs MLP comparison.
         stage1_objects: the objects notebook 02 fits and gates.
         stage2: stage-2 training (notebook 03).
-        stage2_gate: the held-out quality notebook 03 asserts: a regression floor, far under
+        stage2_gate: the held-out quality notebook 03 asserts: a regression floor under
             the stage-2 target (accuracy 0.80, IoU 0.95) that `benchmarks/stage2.py` measures;
             the notebook also asserts that training beats the untrained networks.
         inference: pose inference (notebook 04, the command line).
