@@ -60,12 +60,14 @@ def _drop_timing_metadata(notebook) -> None:
         cell.metadata.pop("execution", None)
 
 
-def execute_notebook(path: Path, timeout: int = 1800):
+def execute_notebook(path: Path, timeout: int = 3600):
     """Execute one notebook in its own folder with a fresh kernel.
 
     Args:
         path: the notebook.
-        timeout: seconds allowed per cell.
+        timeout: seconds allowed per cell: a safety net for a hung kernel, above the longest
+            cell (notebook 06's full profile trains its rows in one cell: over 30 min on 2 cores
+            from empty caches).
 
     Returns:
         The executed notebook (``nbformat.NotebookNode``); raises ``CellExecutionError``.
