@@ -67,8 +67,10 @@ class Stage2Config:
             its 12 features and mask logit, so its width is the bottleneck: after 1000 steps
             (`benchmarks/stage2.py --steps 1000 --set unet_widths=...`, one run each) held-out
             accuracy / IoU were 0.36 / 0.65 with (16, 32, 64), 0.54 / 0.72 with (32, 32, 64),
-            0.54 / 0.75 with (48, 32, 64) and 0.49 / 0.71 with (32, 64, 128), the last two at
-            1.3 and 1.6 times the step time of (32, 32, 64).
+            0.54 / 0.75 with (48, 32, 64) and 0.49 / 0.71 with (32, 64, 128). Run in pairs,
+            (48, 32, 64) took 1.35 times as long as (32, 32, 64) beside it, and (32, 64, 128)
+            1.6 times (16, 32, 64); notebook 03's 2000 steps took 259 s with (32, 32, 64) against
+            207 s with (16, 32, 64) the session before.
         unet_stem_stride: the U-Net's input stride (`nerffeat_lite.unet.UNet`): 2 runs it at
             half resolution, about twice as fast per step on 2 cores; in the same time, 2000 such
             steps reached correspondence accuracy 0.65 on the gadget against 0.36 for 1000

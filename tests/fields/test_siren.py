@@ -30,7 +30,7 @@ def test_initialisation_follows_siren():
     assert float(h.std()) == pytest.approx(2**-0.5, abs=0.08)
 
 
-def test_output_channels_start_with_unit_variance():
+def test_output_channels_start_with_unit_mean_square():
     # U(-a, a) with a = sqrt(6 / n) has variance 2 / n; over n inputs of mean square about 1/2
     # each output channel has a mean square of about 1 (the output layer is not divided by
     # omega0, which would make it 1 / omega0**2).
