@@ -85,8 +85,18 @@ def test_the_depth_correction_of_an_rgb_evaluation_equals_the_rgbd_variant(
     views = load_views(root, obj_id, config.stage2.crop_size, segment=False)
     surfaces = surface_maps(model.stage1, views, config.stage2.surface_samples)
     cloud = feature_cloud(model, surfaces, config.inference.cloud_spacing)
-    estimator = PoseEstimator(model, cloud, config.inference)
-    # The dataset's masks: the tiny model's own masks find no pose.
+    # This checks the correction's bookkeeping, not accuracy. The tiny model matches nearly every
+    # pixel to the same few cloud points, where PnP finds no pose; so the dataset's masks (its
+    # own find no object), matches spread evenly over the cloud, and a PnP threshold wide enough
+    # to accept them make sure that the RGB predictions have poses to correct.
+    loose = dataclasses.replace(config.inference.pnp, reprojection_error_px=50.0)
+    estimator = PoseEstimator(model, cloud, dataclasses.replace(config.inference, pnp=loose))
+
+    def spread_matches(features, mask_logits):
+        picks = np.linspace(0, len(estimator.cloud_points) - 1, len(features)).astype(int)
+        return features.new_ones(len(features)), estimator.cloud_points[picks]
+
+    monkeypatch.setattr(estimator, "correspondences", spread_matches)
     rgb = evaluate_poses(estimator, root, obj_id, gt_mask=True, progress=False)
     direct = evaluate_poses(estimator, root, obj_id, gt_mask=True, depth=True, progress=False)
     corrected = evaluate_depth_correction(estimator, rgb, root, obj_id)
