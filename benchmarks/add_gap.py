@@ -88,11 +88,8 @@ def main() -> None:
         depth_errors.append(shift[2] / truth[2, 3])
         values = (errors.add / diameter, errors.adds / diameter, rotation)
         values += (np.hypot(shift[0], shift[1]), shift[2], depth_errors[-1], scale)
-        print(
-            " ".join(
-                f"{value:7.2f}" if k < 5 else f"{value:7.3f}" for k, value in enumerate(values)
-            )
-        )
+        cells = [f"{value:7.2f}" for value in values[:5]] + [f"{v:7.3f}" for v in values[5:]]
+        print(" ".join(cells))
     correlation = np.corrcoef(scales, depth_errors)[0, 1]
     print(
         f"match scale: median {np.median(scales):.3f}, range {min(scales):.3f}-{max(scales):.3f}; "
