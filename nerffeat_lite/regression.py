@@ -85,7 +85,8 @@ def fit_regression(
     surfaces = (
         surfaces if surfaces is not None else surface_maps(stage1, views, config.surface_samples)
     )
-    model = RegressionModel(stage1, UNet(3, config.unet_widths, config.unet_stem_stride), config)
+    cnn = UNet(3, config.unet_widths, config.unet_stem_stride, config.unet_dtype)
+    model = RegressionModel(stage1, cnn, config)
     optimizer = torch.optim.Adam(
         [{"params": list(model.cnn.parameters()), "lr": config.lr_cnn, "peak": config.lr_cnn}]
     )

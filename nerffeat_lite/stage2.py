@@ -30,7 +30,7 @@ from nerffeat_lite.infonce import info_nce
 from nerffeat_lite.prefetch import batch_stream
 from nerffeat_lite.stage1 import Stage1Model
 from nerffeat_lite.surface import SurfaceMaps, surface_maps
-from nerffeat_lite.unet import UNet
+from nerffeat_lite.unet import COMPUTE_DTYPES, UNet
 from nerffeat_lite.views import PosedViews
 
 __all__ = [
@@ -75,6 +75,12 @@ class Stage2Config:
             half resolution, about twice as fast per step on 2 cores; in the same time, 2000 such
             steps reached correspondence accuracy 0.65 on the gadget against 0.36 for 1000
             full-resolution steps (`benchmarks/stage2.py`).
+        unet_dtype: the U-Net's compute precision (`nerffeat_lite.unet.UNet`). bfloat16 measured
+            as good and faster on the gadget (`benchmarks/stage2.py --steps 1000 --set
+            unet_dtype=...`, the two run side by side): accuracy / IoU 0.610 / 0.769 vs 0.599 /
+            0.760 for float32, 1000 steps in 161.5 vs 195.2 s; a training step on prepared batches
+            101 vs 133 ms (one thread). The gain needs AMX or AVX512-BF16 (this machine has AMX);
+            with oneDNN limited to AVX2 or AVX-512 the two took the same time (no loss either).
         siren_width, siren_layers, siren_omega0: feature field (the paper's code: 256, 2, 30;
             omega0 = 10 gives smoother initial features that a CNN learns faster: measured
             correspondence accuracy 0.27 vs 0.19 after 600 steps on the gadget).
@@ -101,6 +107,7 @@ class Stage2Config:
     feature_dim: int = 12
     unet_widths: tuple[int, ...] = (32, 32, 64)
     unet_stem_stride: int = 2
+    unet_dtype: str = "bfloat16"
     siren_width: int = 256
     siren_layers: int = 2
     siren_omega0: float = 10.0
@@ -121,6 +128,8 @@ class Stage2Config:
                 "steps, batch_images, positives_per_image, negatives must be >= 1 and "
                 f"crop_size >= 8, got {counts} and {self.crop_size}"
             )
+        if self.unet_dtype not in COMPUTE_DTYPES:
+            raise ValueError(f"unet_dtype must be one of {COMPUTE_DTYPES}, got {self.unet_dtype!r}")
         if self.max_seconds <= 0 or self.warmup_steps < 0:
             raise ValueError("max_seconds must be positive and warmup_steps non-negative")
         if isinstance(self.augment, dict):  # rebuilt from a checkpoint
@@ -239,7 +248,9 @@ def _initial_model(stage1: Stage1Model, config: Stage2Config) -> Stage2Model:
         feature_field=SirenField(
             config.feature_dim, config.siren_width, config.siren_layers, config.siren_omega0
         ),
-        cnn=UNet(config.feature_dim, config.unet_widths, config.unet_stem_stride),
+        cnn=UNet(
+            config.feature_dim, config.unet_widths, config.unet_stem_stride, config.unet_dtype
+        ),
         config=config,
     )
 

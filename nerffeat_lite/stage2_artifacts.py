@@ -80,10 +80,7 @@ def load_stage2(path: str | Path, stage1: Stage1Model | None = None) -> Stage2Mo
         config = Stage2Config(**payload["config"])
         feature_field = SirenField(**payload["feature_field_config"])
         feature_field.load_state_dict(payload["feature_field_state"])
-        cnn_config = payload["cnn_config"]
-        cnn = UNet(
-            cnn_config["feature_dim"], tuple(cnn_config["widths"]), cnn_config.get("stem_stride", 1)
-        )
+        cnn = UNet(**payload["cnn_config"])
         cnn.load_state_dict(payload["cnn_state"])
         history = payload["history"]
     return Stage2Model(stage1, feature_field.eval(), cnn.eval(), config, history)

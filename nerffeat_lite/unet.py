@@ -15,7 +15,9 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-__all__ = ["UNet"]
+__all__ = ["COMPUTE_DTYPES", "UNet"]
+
+COMPUTE_DTYPES = ("float32", "bfloat16")
 
 
 def _block(in_channels: int, out_channels: int) -> torch.nn.Sequential:
@@ -42,6 +44,9 @@ class UNet(torch.nn.Module):
         stem_stride: 1, or the stride of a 3x3 convolution before the first level: the U-Net
             then runs at ``1/stem_stride`` of the resolution (about ``stem_stride**2`` times
             cheaper) and its outputs are upsampled bilinearly to the input size.
+        compute_dtype: ``"float32"``, or ``"bfloat16"`` to run the network under autocast
+            (convolutions in bfloat16, normalisations in float32); outputs are float32 either
+            way. bfloat16 is fast on CPUs with AMX or AVX512-BF16 and slow on CPUs without them.
 
     Example:
         >>> net = UNet(feature_dim=12, widths=(8, 16))
@@ -55,6 +60,7 @@ class UNet(torch.nn.Module):
         feature_dim: int = 12,
         widths: tuple[int, ...] = (16, 32, 64, 128),
         stem_stride: int = 1,
+        compute_dtype: str = "float32",
     ):
         super().__init__()
         widths = tuple(int(w) for w in widths)
@@ -64,7 +70,10 @@ class UNet(torch.nn.Module):
             )
         if stem_stride < 1:
             raise ValueError(f"stem_stride must be >= 1, got {stem_stride}")
+        if compute_dtype not in COMPUTE_DTYPES:
+            raise ValueError(f"compute_dtype must be one of {COMPUTE_DTYPES}: {compute_dtype!r}")
         self.feature_dim, self.widths, self.stem_stride = feature_dim, widths, stem_stride
+        self.compute_dtype = compute_dtype
         self.stem = (
             torch.nn.Conv2d(3, widths[0], 3, stride=stem_stride, padding=1)
             if stem_stride > 1
@@ -85,6 +94,7 @@ class UNet(torch.nn.Module):
             "feature_dim": self.feature_dim,
             "widths": list(self.widths),
             "stem_stride": self.stem_stride,
+            "compute_dtype": self.compute_dtype,
         }
 
     def strided_outputs(self, images: torch.Tensor) -> torch.Tensor:
@@ -97,18 +107,20 @@ class UNet(torch.nn.Module):
         multiple = 2 ** (len(self.widths) - 1) * self.stem_stride
         pad_h, pad_w = -height % multiple, -width % multiple
         x = F.pad(images, (0, pad_w, 0, pad_h), mode="replicate") if pad_h or pad_w else images
-        if self.stem is not None:
-            x = F.relu(self.stem(x))
-        skips = []
-        for level, block in enumerate(self.encoder):
-            if level:
-                x = F.max_pool2d(x, 2)
-            x = block(x)
-            skips.append(x)
-        for block, skip in zip(self.decoder, reversed(skips[:-1]), strict=True):
-            x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
-            x = block(torch.cat([x, skip], dim=1))
-        return self.head(x)
+        bfloat16 = self.compute_dtype == "bfloat16"
+        with torch.autocast(images.device.type, dtype=torch.bfloat16, enabled=bfloat16):
+            if self.stem is not None:
+                x = F.relu(self.stem(x))
+            skips = []
+            for level, block in enumerate(self.encoder):
+                if level:
+                    x = F.max_pool2d(x, 2)
+                x = block(x)
+                skips.append(x)
+            for block, skip in zip(self.decoder, reversed(skips[:-1]), strict=True):
+                x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
+                x = block(torch.cat([x, skip], dim=1))
+            return self.head(x).float()
 
     def upsampled(self, outputs: torch.Tensor, height: int, width: int) -> torch.Tensor:
         """`strided_outputs` ``(B, C, h, w)`` -> ``(B, C, height, width)``: bilinear upsampling by

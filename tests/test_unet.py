@@ -32,8 +32,26 @@ def test_a_strided_stem_runs_the_levels_at_half_resolution():
     assert UNet(3, (4, 8), stem_stride=2).config()["stem_stride"] == 2
 
 
+def test_bfloat16_compute_gives_float32_outputs_close_to_the_float32_network():
+    torch.manual_seed(0)
+    exact = UNet(feature_dim=12, widths=(8, 8, 16), stem_stride=2)
+    fast = UNet(**{**exact.config(), "compute_dtype": "bfloat16"})
+    fast.load_state_dict(exact.state_dict())
+    images = torch.rand(2, 3, 32, 32)
+    (want, want_mask), (got, got_mask) = exact(images), fast(images)
+    assert got.dtype == torch.float32 and got_mask.dtype == torch.float32
+    # bfloat16 keeps 8 significant bits: errors of about 1 % of the outputs' scale, not more.
+    scale = want.abs().max()
+    assert 0 < (got - want).abs().max() < 0.05 * scale
+    assert (got_mask - want_mask).abs().max() < 0.05 * want_mask.abs().max()
+    got.sum().backward()
+    assert all(p.grad is not None and p.grad.dtype == torch.float32 for p in fast.parameters())
+
+
 def test_bad_input_is_named():
     with pytest.raises(ValueError, match="images"):
         UNet()(torch.rand(3, 16, 16))
     with pytest.raises(ValueError, match="stem_stride"):
         UNet(stem_stride=0)
+    with pytest.raises(ValueError, match="compute_dtype"):
+        UNet(compute_dtype="float16")
