@@ -2,6 +2,7 @@
 
 Usage: .venv/bin/python benchmarks/pnp.py [--trials 5] [--matches 2000] [--noise 0.5]
     [--outliers 0.4 0.7 0.85] [--iterations 100 500 1000] [--thresholds 1 2 4 8]
+    [--local-optimisation on off]
 
 Each trial draws a random pose of a 100 mm cube of points about 500 mm in front of a 160x120
 camera (f = 300 px), projects the points, adds Gaussian noise of ``--noise`` px per axis and
@@ -92,6 +93,14 @@ def main() -> None:
     parser.add_argument("--thresholds", type=float, nargs="+", default=[1.0, 2.0, 4.0, 8.0])
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     parser.add_argument("--no-refine", action="store_true", help="skip solvePnPRefineLM")
+    parser.add_argument(
+        "--local-optimisation",
+        nargs="+",
+        type=lambda value: {"on": True, "off": False}[value],
+        default=[False],
+        metavar="{on,off}",
+        help="USAC's sigma-consensus local optimisation, one row per value",
+    )
     args = parser.parse_args()
     cv2.setNumThreads(1)
     print(
@@ -100,7 +109,7 @@ def main() -> None:
     )
     print("success: solver ok, rotation < 1 deg, translation < 1 % of distance")
     header = (
-        f"{'outl':>5} {'method':>11} {'iters':>5} {'thr':>4} {'succ':>5} {'rot deg':>8} "
+        f"{'outl':>5} {'method':>11} {'lo':>3} {'iters':>5} {'thr':>4} {'succ':>5} {'rot deg':>8} "
         f"{'t %':>7} {'recall':>6} {'prec':>5} {'ms':>7}"
     )
     start = time.perf_counter()
@@ -110,21 +119,28 @@ def main() -> None:
             make_trial(rng, args.matches, outlier_ratio, args.noise) for _ in range(args.trials)
         ]
         print(header)
-        for method in args.methods:
-            for iterations in args.iterations:
-                for threshold in args.thresholds:
-                    config = PnPConfig(
-                        method=method,
-                        iterations=iterations,
-                        reprojection_error_px=threshold,
-                        refine=not args.no_refine,
-                    )
-                    cell = run_cell(trials, config)
-                    print(
-                        f"{outlier_ratio:5.2f} {method:>11} {iterations:5d} {threshold:4.1f} "
-                        f"{cell['success']:5.2f} {cell['rot_deg']:8.3f} {cell['trans_pct']:7.3f} "
-                        f"{cell['recall']:6.3f} {cell['precision']:5.3f} {cell['ms']:7.1f}"
-                    )
+        cells = [
+            (method, lo, iterations, threshold)
+            for method in args.methods
+            for lo in (args.local_optimisation if method == "usac_magsac" else [False])
+            for iterations in args.iterations
+            for threshold in args.thresholds
+        ]
+        for method, lo, iterations, threshold in cells:
+            config = PnPConfig(
+                method=method,
+                iterations=iterations,
+                reprojection_error_px=threshold,
+                refine=not args.no_refine,
+                local_optimisation=lo,
+            )
+            cell = run_cell(trials, config)
+            print(
+                f"{outlier_ratio:5.2f} {method:>11} {'on' if lo else 'off':>3} "
+                f"{iterations:5d} {threshold:4.1f} "
+                f"{cell['success']:5.2f} {cell['rot_deg']:8.3f} {cell['trans_pct']:7.3f} "
+                f"{cell['recall']:6.3f} {cell['precision']:5.3f} {cell['ms']:7.1f}"
+            )
     print(f"total {time.perf_counter() - start:.1f} s")
 
 

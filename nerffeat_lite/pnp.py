@@ -65,6 +65,13 @@ class PnPConfig:
       at 0.5 px noise 3 px stays within 0.01 deg of the best. Real matches are noisier than
       0.5 px, so the threshold leans loose.
     - ``refine=True``: a least-squares polish on the inliers that cannot raise their RMSE.
+    - ``local_optimisation=False``: at 400 matches (``--matches 400 --iterations 1000
+      --thresholds 3 --local-optimisation on off``, 10 trials) both succeeded in every trial at
+      0.5 px noise up to 85 % outliers, without it in 4-7 ms instead of 16-21 ms at 40-70 %;
+      at 2 px noise their errors were alike (translation 1.6 vs 1.1 % at 40 % outliers, 1.2 vs
+      1.4 % at 85 %). On the gadget's real matches (notebook 04's model, 40 test images) ADD was
+      the same with and without it (0.60 of all images), PnP 6.5-8 vs 34-39 ms (two trainings
+      in the background).
 
     Args:
         method: ``"usac_magsac"`` (OpenCV USAC with MAGSAC++ scoring and sigma-consensus local
@@ -77,6 +84,9 @@ class PnPConfig:
         confidence: probability of drawing at least one all-inlier sample, in ``(0, 1)``.
         refine: polish the pose with ``cv2.solvePnPRefineLM`` on the inliers (least squares on
             the reprojection error; never raises it).
+        local_optimisation: for ``"usac_magsac"``, run MAGSAC++'s sigma-consensus local
+            optimisation on each new best model (OpenCV's ``LOCAL_OPTIM_SIGMA``); without it the
+            best minimal-sample pose goes straight to ``refine``.
         min_inliers: fewest inliers for a success, at least 4.
 
     Raises:
@@ -89,6 +99,7 @@ class PnPConfig:
     confidence: float = 0.999
     refine: bool = True
     min_inliers: int = 6
+    local_optimisation: bool = False
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -102,8 +113,9 @@ class PnPConfig:
             raise ValueError(f"reprojection_error_px must be finite and > 0, got {threshold}")
         if not 0.0 < self.confidence < 1.0:
             raise ValueError(f"confidence must be in (0, 1), got {self.confidence}")
-        if not isinstance(self.refine, bool):
-            raise ValueError(f"refine must be a bool, got {self.refine!r}")
+        for name in ("refine", "local_optimisation"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
         if isinstance(self.min_inliers, bool) or not isinstance(self.min_inliers, int):
             raise ValueError(f"min_inliers must be an int, got {self.min_inliers!r}")
         if self.min_inliers < _MIN_POINTS:
@@ -182,7 +194,9 @@ def _ransac(points_3d, pixels, K, config):
         params.confidence = float(config.confidence)
         params.sampler = cv2.SAMPLING_UNIFORM
         params.score = cv2.SCORE_METHOD_MAGSAC
-        params.loMethod = cv2.LOCAL_OPTIM_SIGMA
+        params.loMethod = (
+            cv2.LOCAL_OPTIM_SIGMA if config.local_optimisation else cv2.LOCAL_OPTIM_NULL
+        )
         ok, _, rvec, tvec, inliers = cv2.solvePnPRansac(points_3d, pixels, K, None, params=params)
     else:
         ok, rvec, tvec, inliers = cv2.solvePnPRansac(

@@ -77,13 +77,17 @@ def test_exact_matches_give_the_pose(as_torch):
     assert (depth > 0).all()
 
 
-@pytest.mark.parametrize("method", METHODS)
-def test_pose_survives_60_percent_outliers_and_noise(method):
+@pytest.mark.parametrize(
+    ("method", "local_optimisation"),
+    [(method, False) for method in METHODS] + [("usac_magsac", True)],
+)
+def test_pose_survives_60_percent_outliers_and_noise(method, local_optimisation):
     cv2.setRNGSeed(0)  # the classic RANSAC draws from OpenCV's global generator
     rng = np.random.default_rng(1)
     truth = _true_pose(rng)
     points, pixels, inlier = _matches(rng, 300, truth, noise_px=0.5, outlier_ratio=0.6)
-    result = solve_pnp(points, pixels, K, PnPConfig(method=method))
+    config = PnPConfig(method=method, local_optimisation=local_optimisation)
+    result = solve_pnp(points, pixels, K, config)
     assert result.success
     rotation, translation = _errors(result.pose, truth)
     assert rotation < 1.0
@@ -155,6 +159,7 @@ def test_bad_values_name_the_argument():
         ("reprojection_error_px", float("inf")),
         ("confidence", 1.0),
         ("refine", 1),
+        ("local_optimisation", "yes"),
         ("min_inliers", 3),
     ],
 )
