@@ -36,7 +36,7 @@ from data_synth import make_object
 from nerffeat_lite.atomic import atomic_write
 from nerffeat_lite.cache import cache_root, code_version, synthetic_dataset
 from nerffeat_lite.config import SeriesConfig
-from nerffeat_lite.inference import PoseEstimator
+from nerffeat_lite.inference import InferenceConfig, PoseEstimator
 from nerffeat_lite.mask_errors import MASK_ERRORS, degrade_mask
 from nerffeat_lite.one_stage import fit_one_stage
 from nerffeat_lite.pose_eval import evaluate_depth_correction, evaluate_poses
@@ -71,6 +71,9 @@ class AblationRow:
         batch_images: stage-2 images per step; None keeps the profile's.
         stages: 2 (geometry first, then features with it frozen: the pipeline) or 1 (all
             trained together from scratch, `nerffeat_lite.one_stage`).
+        candidates: inference only, cloud points paired with each pixel
+            (`nerffeat_lite.inference.InferenceConfig.candidates`; 1: the paper's naive PnP).
+        pnp_iterations: inference only, most RANSAC iterations; None keeps the profile's.
     """
 
     object: str = "gadget"
@@ -80,6 +83,8 @@ class AblationRow:
     mask_radius: int = 2
     batch_images: int | None = None
     stages: int = 2
+    candidates: int = 1
+    pnp_iterations: int | None = None
 
     def __post_init__(self) -> None:
         make_object(self.object)  # raises for an unknown name
@@ -93,6 +98,10 @@ class AblationRow:
             raise ValueError(f"batch_images must be >= 1 or None, got {self.batch_images}")
         if self.stages not in (1, 2) or (self.stages == 1 and self.method != "nerffeat"):
             raise ValueError(f"stages must be 1 (NeRF-Feat only) or 2, got {self.stages}")
+        if self.candidates < 1 or (self.candidates > 1 and self.method != "nerffeat"):
+            raise ValueError(f"candidates must be 1, or more for NeRF-Feat, got {self.candidates}")
+        if self.pnp_iterations is not None and self.pnp_iterations < 1:
+            raise ValueError(f"pnp_iterations must be >= 1 or None, got {self.pnp_iterations}")
 
     @property
     def is_pipeline(self) -> bool:
@@ -118,7 +127,18 @@ class AblationRow:
             parts.append(f"batch {self.batch_images}")
         if self.stages == 1:
             parts.append("one stage")
+        if self.candidates > 1:
+            parts.append(f"{self.candidates} candidates")
+        if self.pnp_iterations is not None:
+            parts.append(f"{self.pnp_iterations} PnP iterations")
         return ", ".join(parts)
+
+    def inference(self, config: InferenceConfig) -> InferenceConfig:
+        """``config`` with this row's inference settings."""
+        pnp = config.pnp
+        if self.pnp_iterations is not None:
+            pnp = dataclasses.replace(pnp, iterations=self.pnp_iterations)
+        return dataclasses.replace(config, candidates=self.candidates, pnp=pnp)
 
 
 def evenly_spaced(total: int, count: int) -> list[int]:
@@ -196,11 +216,11 @@ def _train(row: AblationRow, config: SeriesConfig, root: Path, obj_id: int, prog
         model = train(stage1, views, stage2_config, seed=seed, progress=progress, surfaces=surfaces)
         seconds = {"stage1": stage1.history[-1]["seconds"], "stage2": model.history[-1]["seconds"]}
         if row.method == "regression":
-            return RegressionEstimator(model, config.inference), seconds
+            return RegressionEstimator(model, row.inference(config.inference)), seconds
     if surfaces is None:
         surfaces = surface_maps(model.stage1, views, stage2_config.surface_samples)
     cloud = feature_cloud(model, surfaces, config.inference.cloud_spacing)
-    return PoseEstimator(model, cloud, config.inference), seconds
+    return PoseEstimator(model, cloud, row.inference(config.inference)), seconds
 
 
 def run_row(row: AblationRow, config: SeriesConfig, progress: bool = True) -> dict:

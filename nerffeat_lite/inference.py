@@ -8,7 +8,11 @@
 3. **Features and matches.** The U-Net on the crop; the pixels inside the crop's mask (at most
    ``max_matches``, evenly subsampled) are matched to the cloud point with the largest dot
    product (the InfoNCE score). Matches are ranked by that score and the best ``keep_fraction``
-   kept (the paper's code keeps ~80 %).
+   kept (the paper's code keeps ~80 %). With ``candidates`` = k > 1, each kept pixel is paired
+   with its k best-matching cloud points that lie ``candidate_separation`` apart, and PnP sees
+   all k pairs: on a symmetric object a pixel's best match may sit on another symmetric copy than
+   its neighbours', and the copy that agrees with the rest of the image is then among its pairs
+   (no symmetry labels are needed; the other pairs are outliers to RANSAC).
 4. **PnP-RANSAC** (`nerffeat_lite.pnp`) between the matched cloud points and the pixels with
    ``K'``. The cloud is stored in the dataset's object frame (normalised frame -> anchor camera
    frame by the bounds -> object frame by the anchor's label, ``x_obj = T_0^-1 x_anchor``), so PnP
@@ -61,6 +65,10 @@ class InferenceConfig:
             the logits back to full size); below 1 the pass is cheaper, for images much larger
             than the training crops. On the 160 x 120 gadget images 0.5 lost poses (ADD 0.20 ->
             0.05, `benchmarks/inference.py --set mask_scale=0.5`), so the default is 1.
+        candidates: cloud points paired with each kept pixel (1: the best match only, the
+            paper's naive PnP; see the module docstring).
+        candidate_separation: least distance between a pixel's candidates, as a fraction of
+            the feature cloud's bounding-box diagonal (so the k are not one point's neighbours).
         margin: crop side over the mask box's longer side (as in training).
         depth_samples: samples per ray of the RGB-D depth render.
         pnp: PnP-RANSAC settings.
@@ -71,6 +79,8 @@ class InferenceConfig:
     max_matches: int = 400
     mask_refinements: int = 2
     mask_scale: float = 1.0
+    candidates: int = 1
+    candidate_separation: float = 0.1
     margin: float = 1.2
     depth_samples: int = 64
     pnp: PnPConfig = field(default_factory=PnPConfig)
@@ -84,6 +94,12 @@ class InferenceConfig:
             raise ValueError(f"max_matches must be at least 4 (PnP), got {self.max_matches}")
         if self.mask_refinements < 0:
             raise ValueError(f"mask_refinements must be >= 0, got {self.mask_refinements}")
+        if self.candidates < 1:
+            raise ValueError(f"candidates must be >= 1, got {self.candidates}")
+        if not 0.0 <= self.candidate_separation < 1.0:
+            raise ValueError(
+                f"candidate_separation must be in [0, 1), got {self.candidate_separation}"
+            )
         if not 0.0 < self.mask_scale <= 1.0:
             raise ValueError(f"mask_scale must be in (0, 1], got {self.mask_scale}")
 
@@ -99,7 +115,8 @@ class PosePrediction:
         crop: the crop the CNN saw (None when no mask was found).
         mask: ``(H, W)`` bool mask the crop was cut around.
         pixels: ``(M, 2)`` matched crop pixels ``(u, v)``; points: ``(M, 3)`` their cloud points
-            (object frame, mm); inliers: indices into them.
+            (object frame, mm); inliers: indices into them. With ``candidates`` > 1 a pixel
+            appears once per candidate.
         depth_shift_mm: the RGB-D z correction applied (0 without depth).
         seconds: time per step (``mask``, ``cnn``, ``matching``, ``pnp``, ``depth``, ``total``).
         crop_mask: ``(size, size)`` bool, the crop pixels taken as the object (the matched pixels
@@ -237,6 +254,9 @@ class PoseEstimator:
         ]
         pixels = torch.stack([cols, rows], dim=-1)[keep].double().numpy()
         points = points[keep.numpy()]
+        if self.config.candidates > 1:
+            pairs, points = self.candidate_points(features[rows, cols][keep])
+            pixels = pixels[pairs]
         seconds["matching"], clock = time.perf_counter() - clock, time.perf_counter()
         K_crop = crop.intrinsics(K)
         result: PnPResult = solve_pnp(points, pixels, K_crop, self.config.pnp)
@@ -324,6 +344,37 @@ class PoseEstimator:
         best = similarity.numpy().argmax(axis=1)  # numpy's argmax: ~5x torch's on this shape
         scores = similarity[torch.arange(len(best)), torch.from_numpy(best)]
         return scores, self.cloud_points[best]
+
+    def candidate_points(self, features: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
+        """Each pixel's ``config.candidates`` best-matching cloud points, at least
+        ``candidate_separation`` (of the cloud's bounding-box diagonal) from each other.
+
+        Greedy over each pixel's best ``4 * candidates`` matches, best first: a match is taken
+        when it is far enough from those already taken, so a pixel may get fewer.
+
+        Args:
+            features: ``(M, F)`` CNN features of the kept pixels.
+
+        Returns:
+            ``(P,)`` int64 pixel index of each pair (into ``features``; the pixel's best match
+            first) and ``(P, 3)`` the paired object-frame points (mm), ``M <= P <= M * k``.
+        """
+        k, cloud = self.config.candidates, torch.from_numpy(self.cloud_points)
+        if len(features) == 0 or len(cloud) == 0:
+            return np.zeros(0, np.int64), np.zeros((0, 3))
+        pool = min(4 * k, len(cloud))
+        order = (features @ self._cloud_features_t).topk(pool, dim=1).indices  # (M, pool)
+        extent = cloud.max(dim=0).values - cloud.min(dim=0).values
+        separation = self.config.candidate_separation * float(extent.norm())
+        taken = torch.zeros(order.shape, dtype=torch.bool)
+        taken[:, 0] = True
+        located = cloud[order]  # (M, pool, 3)
+        for j in range(1, pool):
+            count = taken.sum(dim=1)
+            near = (located[:, :j] - located[:, j : j + 1]).norm(dim=-1) < separation
+            taken[:, j] = (count < k) & ~(near & taken[:, :j]).any(dim=1)
+        pixel, slot = torch.nonzero(taken, as_tuple=True)  # row-major: each pixel's best first
+        return pixel.numpy(), self.cloud_points[order[pixel, slot].numpy()]
 
     def _failure(self, mask, crop, matches, seconds, start) -> PosePrediction:
         seconds["total"] = time.perf_counter() - start

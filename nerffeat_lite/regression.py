@@ -144,3 +144,7 @@ class RegressionEstimator(PoseEstimator):
         """``(M, 3)`` regressed normalised coordinates -> scores (mask logits) and object-frame
         points (mm)."""
         return mask_logits, object_points(self.model.stage1, features)
+
+    def candidate_points(self, features: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
+        """One candidate per pixel, its regressed coordinate (a regression has no others)."""
+        return np.arange(len(features)), object_points(self.model.stage1, features)

@@ -14,6 +14,7 @@ from nerffeat_lite.ablation import (
     run_rows,
 )
 from nerffeat_lite.cache import synthetic_dataset
+from nerffeat_lite.inference import InferenceConfig
 
 
 @pytest.fixture()
@@ -42,10 +43,24 @@ def test_rows_validate_and_label():
         {"object": "teapot"},
         {"stages": 3},
         {"stages": 1, "method": "regression"},
+        {"candidates": 0},
+        {"candidates": 3, "method": "regression"},
+        {"pnp_iterations": 0},
     )
     for bad in bad_rows:
         with pytest.raises(ValueError):
             AblationRow(**bad)
+
+
+def test_inference_only_rows_keep_the_pipelines_training():
+    row = AblationRow(object="ring", candidates=6, pnp_iterations=5000)
+    assert row.is_pipeline  # the cached models are reused; only inference changes
+    assert row.label() == "ring, 6 candidates, 5000 PnP iterations"
+    base = InferenceConfig()
+    changed = row.inference(base)
+    assert changed.candidates == 6 and changed.pnp.iterations == 5000
+    assert dataclasses.replace(changed, candidates=1, pnp=base.pnp) == base
+    assert AblationRow().inference(base) == base
 
 
 def test_training_views_follow_the_row(series):

@@ -13,6 +13,7 @@ from nerffeat_lite.inference import (
     _uncrop_mask,
     largest_component,
 )
+from nerffeat_lite.pnp import solve_pnp
 from nerffeat_lite.stage1 import Stage1Config, Stage1Model
 from nerffeat_lite.stage2 import Stage2Config, Stage2Model
 from nerffeat_lite.stage2_eval import FeatureCloud
@@ -158,3 +159,63 @@ def test_a_refined_mask_past_the_image_border_keeps_the_last_crop():
     K = np.array([[50.0, 0, 20], [0, 50.0, 20], [0, 0, 1]])
     prediction = estimator.predict(rgb, K)
     assert prediction.mask[:4, :4].all() and prediction.mask.sum() == 16
+
+
+def _cloud_estimator(points: np.ndarray, features: torch.Tensor, **config) -> PoseEstimator:
+    """An estimator whose cloud is ``points`` (object frame = normalised frame, mm)."""
+    bounds = Bounds(centre=[0.0, 0.0, 0.0], half_extent=[1.0, 1.0, 1.0], scale=1.0)
+    cloud = FeatureCloud(points=torch.as_tensor(points, dtype=torch.float32), features=features)
+    model = _model(torch.eye(4, dtype=torch.float64), bounds)
+    return PoseEstimator(model, cloud, InferenceConfig(**config))
+
+
+def test_candidates_are_the_best_matches_far_enough_apart():
+    # Cloud diagonal 100 * sqrt(3): separation 0.1 of it is 17.3 mm. Scores for the query 1 e_0:
+    # A 10, A' 9 (1 mm from A), B 8, C 7, D 1.
+    points = np.array([[0, 0, 0], [1, 0, 0], [50, 0, 0], [0, 50, 0], [100, 100, 100]], float)
+    features = torch.zeros(5, 12)
+    features[:, 0] = torch.tensor([10.0, 9.0, 8.0, 7.0, 1.0])
+    query = torch.zeros(1, 12)
+    query[0, 0] = 1.0
+    for k, expected in ((2, [0, 2]), (3, [0, 2, 3]), (5, [0, 2, 3, 4])):
+        estimator = _cloud_estimator(points, features, candidates=k, candidate_separation=0.1)
+        pixel, paired = estimator.candidate_points(query.repeat(2, 1))
+        np.testing.assert_array_equal(pixel, [0] * len(expected) + [1] * len(expected))
+        np.testing.assert_allclose(paired, np.concatenate([points[expected]] * 2), atol=1e-5)
+    # Separation 0 keeps near neighbours: A and A'.
+    estimator = _cloud_estimator(points, features, candidates=2, candidate_separation=0.0)
+    np.testing.assert_allclose(estimator.candidate_points(query)[1], points[:2], atol=1e-5)
+
+
+def test_candidates_let_pnp_use_every_pixel_of_a_symmetric_object():
+    # A two-fold symmetric object (180 deg about z): a point and its symmetric twin have the same
+    # feature, and the best match of the left half of the image is the twin. Alone, the best
+    # matches explain half of the pixels; with 2 candidates every pixel has an inlier pair and
+    # PnP finds the true pose or its symmetric one.
+    rng = np.random.default_rng(4)
+    half = rng.uniform(-40.0, 40.0, (200, 3))
+    twin = half * [-1.0, -1.0, 1.0]
+    pose = np.eye(4)
+    pose[:3, :3] = cv2.Rodrigues(np.array([0.3, -0.4, 0.2]))[0]
+    pose[:3, 3] = [5.0, -10.0, 400.0]
+    K = np.array([[300.0, 0, 80], [0, 300.0, 60], [0, 0, 1]])
+    image = (half @ pose[:3, :3].T + pose[:3, 3]) @ K.T
+    pixels = image[:, :2] / image[:, 2:]
+    features = torch.randn(200, 12, generator=torch.Generator().manual_seed(0))
+    features = features / features.norm(dim=1, keepdim=True)  # unit norm: each its own best
+    left = torch.from_numpy(pixels[:, 0] < np.median(pixels[:, 0]))
+    cloud_features = torch.cat([features, features * (1 + 1e-3 * left[:, None])])  # twin wins left
+    estimator = _cloud_estimator(np.concatenate([half, twin]), cloud_features, candidates=2)
+    best = estimator.correspondences(features, torch.zeros(200))[1]
+    np.testing.assert_allclose(best[left.numpy()], twin[left.numpy()], atol=1e-4)
+    single = solve_pnp(best, pixels, K)
+    pixel, paired = estimator.candidate_points(features)
+    assert len(pixel) == 400
+    both = solve_pnp(paired, pixels[pixel], K)
+    assert len(single.inliers) <= 110 and len(both.inliers) >= 195
+    # The cloud is stored in float32 (0.2 px of reprojection noise here): close, not exact.
+    found = min(
+        (pose, pose @ np.diag([-1.0, -1.0, 1.0, 1.0])), key=lambda p: np.abs(both.pose - p).sum()
+    )
+    np.testing.assert_allclose(both.pose[:3, :3], found[:3, :3], atol=1e-3)
+    np.testing.assert_allclose(both.pose[:3, 3], found[:3, 3], atol=0.1)
