@@ -74,9 +74,9 @@ class PnPConfig:
       in the background).
 
     Args:
-        method: ``"usac_magsac"`` (OpenCV USAC with MAGSAC++ scoring and sigma-consensus local
-            optimisation) or a classic RANSAC with minimal solver ``"epnp"``, ``"p3p"`` or
-            ``"iterative"`` (EPnP samples, final Levenberg-Marquardt fit on the inliers).
+        method: ``"usac_magsac"`` (OpenCV USAC with MAGSAC++ scoring) or a classic RANSAC with
+            minimal solver ``"epnp"``, ``"p3p"`` or ``"iterative"`` (EPnP samples, final
+            Levenberg-Marquardt fit on the inliers).
         iterations: most RANSAC iterations (both kinds stop earlier once ``confidence`` is
             reached).
         reprojection_error_px: inlier threshold on the reprojection distance, in pixels (for

@@ -45,8 +45,10 @@ class UNet(torch.nn.Module):
             then runs at ``1/stem_stride`` of the resolution (about ``stem_stride**2`` times
             cheaper) and its outputs are upsampled bilinearly to the input size.
         compute_dtype: ``"float32"``, or ``"bfloat16"`` to run the network under autocast
-            (convolutions in bfloat16, normalisations in float32); outputs are float32 either
-            way. bfloat16 is fast on CPUs with AMX or AVX512-BF16 and slow on CPUs without them.
+            (the convolutions, and the layers that take their outputs, in bfloat16); the
+            outputs are float32 either way. bfloat16 is faster on CPUs with AMX or AVX512-BF16;
+            with oneDNN limited to AVX2 it measured as fast as float32
+            (`nerffeat_lite.stage2.Stage2Config.unet_dtype`).
 
     Example:
         >>> net = UNet(feature_dim=12, widths=(8, 16))
