@@ -1,13 +1,14 @@
 """Inference targets: ADD recall on clean and occluded test views, and time per image.
 
 Usage: .venv/bin/python benchmarks/inference.py [--object gadget] [--threads N] [--spacing S ...]
-       [--set NAME=VALUE ...]   (an InferenceConfig field, e.g. --set max_matches=200)
+       [--set NAME=VALUE ...]   (an InferenceConfig field, e.g. --set max_matches=200) [--seed S]
 
 Loads (or trains) the full-profile stage 1 and stage 2 of the object, builds the feature cloud and
 estimates the pose of every test image from its RGB (mask predicted by the U-Net), from RGB with
 the dataset's visible mask, and from RGB-D. Prints ADD / ADD-S recall at 0.1 d, AR over MSSD and
 MSPD, and the median time per image by step (mask, CNN, matching, PnP), for each cloud spacing
-given. Prints figures; asserts nothing.
+given; ``--seed`` picks the models of another seed (trained if not cached, as
+`benchmarks/stage2.py --seed` caches them). Prints figures; asserts nothing.
 """
 
 import argparse
@@ -35,11 +36,14 @@ def main() -> None:
     parser.add_argument("--object", default="gadget")
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--spacing", type=float, nargs="+", default=None)
+    parser.add_argument("--seed", type=int, default=None, help="the profile's seed if omitted")
     add_set_option(parser, InferenceConfig)
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
     config = preset("full")
+    if args.seed is not None:
+        config = dataclasses.replace(config, seed=args.seed)
     inference = config.inference
     inference = apply_overrides(inference, args.set, parser)
     root = synthetic_dataset(config.data)

@@ -1,6 +1,6 @@
 """Stage-2 targets: held-out correspondence accuracy, mask-head IoU and training time.
 
-Usage: .venv/bin/python benchmarks/stage2.py [--object gadget] [--steps N] [--threads N]
+Usage: .venv/bin/python benchmarks/stage2.py [--object gadget] [--steps N] [--threads N] [--seed S]
        [--set NAME=VALUE ...]   (a Stage2Config field, e.g. --set "unet_widths=(16, 32, 64, 128)")
 
 Fits (or loads from the cache) the full-profile stage 1 of the object, then trains stage 2 on its
@@ -8,7 +8,8 @@ Fits (or loads from the cache) the full-profile stage 1 of the object, then trai
 fraction of masked pixels whose best-matching cloud point lies within 0.1 diameter of the true
 surface point, the median match error, and the IoU of the mask head. The held-out figures are
 also tracked during training (their time is excluded from the clock), and an untrained U-Net and
-feature field give the chance level. Prints figures; asserts nothing.
+feature field give the chance level. ``--seed`` replaces the profile's seed (0) for both stages, to
+see how much of a difference between settings is one run's luck. Prints figures; asserts nothing.
 """
 
 import argparse
@@ -43,11 +44,14 @@ def main() -> None:
         help="torch threads (default: torch's); the training steps always run in one, and with "
         "more than one a worker process makes the batches ahead",
     )
+    parser.add_argument("--seed", type=int, default=None, help="the profile's seed if omitted")
     add_set_option(parser, Stage2Config)
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
     config = preset("full")
+    if args.seed is not None:
+        config = dataclasses.replace(config, seed=args.seed)
     stage2 = config.stage2
     if args.steps:
         stage2 = dataclasses.replace(stage2, steps=args.steps)
