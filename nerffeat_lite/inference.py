@@ -186,6 +186,8 @@ class PoseEstimator:
         self.cloud_points = object_points(model.stage1, cloud.points)
         self.cloud_features = cloud.features.detach().float()
         self._cloud_features_t = self.cloud_features.T.contiguous()  # (F, N): a faster matmul
+        extent = np.ptp(self.cloud_points, axis=0) if len(self.cloud_points) else np.zeros(3)
+        self._candidate_separation_mm = self.config.candidate_separation * np.linalg.norm(extent)
         model.cnn.eval()
 
     @torch.no_grad()
@@ -364,8 +366,7 @@ class PoseEstimator:
             return np.zeros(0, np.int64), np.zeros((0, 3))
         pool = min(4 * k, len(cloud))
         order = (features @ self._cloud_features_t).topk(pool, dim=1).indices  # (M, pool)
-        extent = cloud.max(dim=0).values - cloud.min(dim=0).values
-        separation = self.config.candidate_separation * float(extent.norm())
+        separation = self._candidate_separation_mm
         taken = torch.zeros(order.shape, dtype=torch.bool)
         taken[:, 0] = True
         located = cloud[order]  # (M, pool, 3)
