@@ -1,4 +1,4 @@
-"""Time the default dataset: three objects, 60 train + 30 test views each, at 160x120.
+"""Time the default dataset: three objects, 60 train + 60 test views each, at 160x120.
 
 Run: ``.venv/bin/python benchmarks/data_synth_speed.py``. Prints figures only (no asserts); the
 budget is under 20 s on 2 CPU cores.

@@ -28,7 +28,9 @@ class SynthConfig:
     Attributes:
         objects: Object names, each from ``OBJECT_NAMES``, no repeats.
         train_views: Train images per object (random backgrounds, no occluders).
-        test_views: Test images per object.
+        test_views: Test images per object. 60 (40 clean, 20 occluded), so that one view moves a
+            clean pose recall by 2.5 % and an occluded one by 5 % (with 30 it was 5 % and 10 %,
+            and the recalls of two trainings that differed by a seed moved by up to 0.4).
         occluded_test_views: How many of the last test images carry an occluder hiding 30-50 %.
         width: Image width in pixels.
         height: Image height in pixels.
@@ -37,8 +39,8 @@ class SynthConfig:
 
     objects: tuple[str, ...] = OBJECT_NAMES
     train_views: int = 60
-    test_views: int = 30
-    occluded_test_views: int = 10
+    test_views: int = 60
+    occluded_test_views: int = 20
     width: int = 160
     height: int = 120
     seed: int = 0

@@ -6,9 +6,9 @@ from data_synth import OBJECT_NAMES, SynthConfig
 def test_defaults():
     config = SynthConfig()
     assert config.objects == OBJECT_NAMES == ("gadget", "brick", "ring")
-    assert (config.train_views, config.test_views, config.occluded_test_views) == (60, 30, 10)
+    assert (config.train_views, config.test_views, config.occluded_test_views) == (60, 60, 20)
     assert (config.width, config.height, config.seed) == (160, 120, 0)
-    assert config.views_per_object == 90
+    assert config.views_per_object == 120
 
 
 def test_objects_list_becomes_a_tuple():
