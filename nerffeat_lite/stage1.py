@@ -49,7 +49,10 @@ class Stage1Config:
             ``"mlp"`` (the paper's positional-encoding MLPs).
         crop_size: side of the square training crops, pixels.
         steps: optimisation steps; the learning-rate schedule and the upsampling follow them, so
-            a run is reproducible.
+            a run is reproducible. 900 against 700 (`benchmarks/stage1.py --no-paper --set
+            steps=...`, the two one after the other): held-out PSNR gadget 30.38 vs 30.06 dB,
+            brick 31.45 vs 31.09, ring 28.40 vs 28.09, IoU 0.972 / 0.974 / 0.971 vs 0.972 /
+            0.972 / 0.970, in 44.6 / 43.2 / 40.0 vs 35.1 / 33.9 / 30.8 s.
         max_seconds: safety cap on wall time: training stops early past it (the history shows
             how many steps ran). It is generous on purpose: a cap that bites makes results
             depend on machine speed.
@@ -71,7 +74,7 @@ class Stage1Config:
 
     field: str = "grid"
     crop_size: int = 64
-    steps: int = 700
+    steps: int = 900
     max_seconds: float = 600.0
     rays_per_step: int = 2048
     inside_fraction: float = 0.5
