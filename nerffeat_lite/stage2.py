@@ -30,7 +30,7 @@ from nerffeat_lite.infonce import info_nce
 from nerffeat_lite.prefetch import batch_stream
 from nerffeat_lite.stage1 import Stage1Model
 from nerffeat_lite.surface import SurfaceMaps, surface_maps
-from nerffeat_lite.unet import COMPUTE_DTYPES, UNet
+from nerffeat_lite.unet import COMPUTE_DTYPES, UNet, native_bfloat16
 from nerffeat_lite.views import PosedViews
 
 __all__ = [
@@ -75,12 +75,14 @@ class Stage2Config:
             half resolution, about twice as fast per step on 2 cores; in the same time, 2000 such
             steps reached correspondence accuracy 0.65 on the gadget against 0.36 for 1000
             full-resolution steps (`benchmarks/stage2.py`).
-        unet_dtype: the U-Net's compute precision (`nerffeat_lite.unet.UNet`). bfloat16 measured
-            as good and faster on the gadget (`benchmarks/stage2.py --steps 1000 --set
-            unet_dtype=...`, the two run side by side): accuracy / IoU 0.610 / 0.769 vs 0.599 /
-            0.760 for float32, 1000 steps in 161.5 vs 195.2 s; a training step on prepared batches
-            101 vs 133 ms (one thread). The gain needs AMX or AVX512-BF16 (this machine has AMX);
-            with oneDNN limited to AVX2 or AVX-512 the two took the same time (no loss either).
+        unet_dtype: the U-Net's compute precision (`nerffeat_lite.unet.UNet`): ``"auto"`` (the
+            default) becomes ``"bfloat16"`` where the CPU computes it in hardware and
+            ``"float32"`` elsewhere (`nerffeat_lite.unet.native_bfloat16`), so the configuration
+            records what was trained. On a Xeon with AMX bfloat16 measured as good and faster on
+            the gadget (`benchmarks/stage2.py --steps 1000 --set unet_dtype=...`, the two run
+            side by side): accuracy / IoU 0.610 / 0.769 vs 0.599 / 0.760 for float32, 1000 steps
+            in 161.5 vs 195.2 s. On an AVX2-only AMD EPYC a U-Net step took 14 times as long in
+            bfloat16 as in float32.
         siren_width, siren_layers, siren_omega0: feature field (the paper's code: 256, 2, 30;
             omega0 = 10 gives smoother initial features that a CNN learns faster: measured
             correspondence accuracy 0.27 vs 0.19 after 600 steps on the gadget).
@@ -107,7 +109,7 @@ class Stage2Config:
     feature_dim: int = 12
     unet_widths: tuple[int, ...] = (32, 32, 64)
     unet_stem_stride: int = 2
-    unet_dtype: str = "bfloat16"
+    unet_dtype: str = "auto"
     siren_width: int = 256
     siren_layers: int = 2
     siren_omega0: float = 10.0
@@ -128,8 +130,13 @@ class Stage2Config:
                 "steps, batch_images, positives_per_image, negatives must be >= 1 and "
                 f"crop_size >= 8, got {counts} and {self.crop_size}"
             )
+        if self.unet_dtype == "auto":
+            dtype = "bfloat16" if native_bfloat16() else "float32"
+            object.__setattr__(self, "unet_dtype", dtype)
         if self.unet_dtype not in COMPUTE_DTYPES:
-            raise ValueError(f"unet_dtype must be one of {COMPUTE_DTYPES}, got {self.unet_dtype!r}")
+            raise ValueError(
+                f"unet_dtype must be 'auto' or one of {COMPUTE_DTYPES}, got {self.unet_dtype!r}"
+            )
         if self.max_seconds <= 0 or self.warmup_steps < 0:
             raise ValueError("max_seconds must be positive and warmup_steps non-negative")
         if isinstance(self.augment, dict):  # rebuilt from a checkpoint

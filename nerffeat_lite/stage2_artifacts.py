@@ -24,7 +24,7 @@ from nerffeat_lite.fields.siren import SirenField
 from nerffeat_lite.stage1 import Stage1Config, Stage1Model
 from nerffeat_lite.stage1_artifacts import load_stage1, save_stage1, stage1_cache_path, stage1_model
 from nerffeat_lite.stage2 import Stage2Config, Stage2Model, fit_stage2
-from nerffeat_lite.unet import UNet
+from nerffeat_lite.unet import UNet, runnable_dtype
 from nerffeat_lite.views import load_views
 
 __all__ = ["load_stage2", "save_stage2", "stage2_cache_path", "stage2_model"]
@@ -80,7 +80,9 @@ def load_stage2(path: str | Path, stage1: Stage1Model | None = None) -> Stage2Mo
         config = Stage2Config(**payload["config"])
         feature_field = SirenField(**payload["feature_field_config"])
         feature_field.load_state_dict(payload["feature_field_state"])
-        cnn = UNet(**payload["cnn_config"])
+        cnn_config = dict(payload["cnn_config"])
+        cnn_config["compute_dtype"] = runnable_dtype(cnn_config.get("compute_dtype", "float32"))
+        cnn = UNet(**cnn_config)
         cnn.load_state_dict(payload["cnn_state"])
         history = payload["history"]
     return Stage2Model(stage1, feature_field.eval(), cnn.eval(), config, history)

@@ -15,9 +15,29 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-__all__ = ["COMPUTE_DTYPES", "UNet"]
+__all__ = ["COMPUTE_DTYPES", "UNet", "native_bfloat16", "runnable_dtype"]
 
 COMPUTE_DTYPES = ("float32", "bfloat16")
+
+
+def native_bfloat16() -> bool:
+    """Whether this CPU computes bfloat16 in hardware (AVX512-BF16 or AMX tiles).
+
+    Elsewhere bfloat16 is emulated and slow: on an AVX2-only AMD EPYC (Zen 1) one training step
+    of the default U-Net (batch 8, 64 px, one thread) took 1.50 s in bfloat16 against 0.11 s in
+    float32; on a Xeon with AMX, 0.10 s against 0.13 s.
+    """
+    return bool(torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported())
+
+
+def runnable_dtype(compute_dtype: str) -> str:
+    """The compute dtype to run a network recorded with ``compute_dtype`` on this machine:
+    bfloat16 becomes float32 where it is not native (`native_bfloat16`). The weights are float32
+    either way and the outputs differ by bfloat16's rounding, so this changes speed, not what
+    the network computes."""
+    if compute_dtype not in COMPUTE_DTYPES:
+        raise ValueError(f"compute_dtype must be one of {COMPUTE_DTYPES}: {compute_dtype!r}")
+    return "float32" if compute_dtype == "bfloat16" and not native_bfloat16() else compute_dtype
 
 
 def _block(in_channels: int, out_channels: int) -> torch.nn.Sequential:
@@ -46,9 +66,8 @@ class UNet(torch.nn.Module):
             cheaper) and its outputs are upsampled bilinearly to the input size.
         compute_dtype: ``"float32"``, or ``"bfloat16"`` to run the network under autocast
             (the convolutions, and the layers that take their outputs, in bfloat16); the
-            outputs are float32 either way. bfloat16 is faster on CPUs with AMX or AVX512-BF16;
-            with oneDNN limited to AVX2 it measured as fast as float32
-            (`nerffeat_lite.stage2.Stage2Config.unet_dtype`).
+            outputs are float32 either way. bfloat16 is faster on CPUs with AMX or AVX512-BF16
+            and much slower on CPUs without (`native_bfloat16`).
 
     Example:
         >>> net = UNet(feature_dim=12, widths=(8, 16))

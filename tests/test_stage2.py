@@ -1,9 +1,11 @@
+import copy
 import dataclasses
 
 import pytest
 import torch
 
 from data_synth import SynthConfig, generate_dataset
+from nerffeat_lite import stage2, unet
 from nerffeat_lite.augment import AugmentConfig
 from nerffeat_lite.bop import load_models_info
 from nerffeat_lite.cameras import project_points
@@ -290,3 +292,28 @@ def test_batches_leave_the_global_random_state_alone(views, surfaces):
     again = TrainingBatches(views, surfaces, TINY, seed=0)
     assert torch.equal(again.next().augmented.images, first.augmented.images)
     assert torch.equal(again.next().augmented.images, second.augmented.images)
+
+
+def test_auto_dtype_becomes_the_one_this_cpu_runs_fast(monkeypatch):
+    monkeypatch.setattr(stage2, "native_bfloat16", lambda: True)
+    assert Stage2Config().unet_dtype == "bfloat16"
+    monkeypatch.setattr(stage2, "native_bfloat16", lambda: False)
+    assert Stage2Config().unet_dtype == "float32"
+    assert Stage2Config(unet_dtype="bfloat16").unet_dtype == "bfloat16"  # a choice is kept
+    with pytest.raises(ValueError, match="unet_dtype"):
+        Stage2Config(unet_dtype="float16")
+
+
+def test_a_bfloat16_checkpoint_runs_in_float32_without_native_bfloat16(
+    tmp_path, trained, monkeypatch
+):
+    model = copy.deepcopy(trained[0])
+    model.cnn.compute_dtype = "bfloat16"
+    save_stage2(model, tmp_path / "stage2.pt", tmp_path / "stage1.pt")
+    monkeypatch.setattr(unet, "native_bfloat16", lambda: False)
+    loaded = load_stage2(tmp_path / "stage2.pt")
+    assert loaded.cnn.compute_dtype == "float32"
+    for (ka, va), (kb, vb) in zip(
+        loaded.cnn.state_dict().items(), model.cnn.state_dict().items(), strict=True
+    ):
+        assert ka == kb and torch.equal(va, vb)

@@ -1,7 +1,8 @@
 import pytest
 import torch
 
-from nerffeat_lite.unet import UNet
+from nerffeat_lite import unet
+from nerffeat_lite.unet import UNet, runnable_dtype
 
 
 @pytest.mark.parametrize("stem_stride", [1, 2])
@@ -55,3 +56,12 @@ def test_bad_input_is_named():
         UNet(stem_stride=0)
     with pytest.raises(ValueError, match="compute_dtype"):
         UNet(compute_dtype="float16")
+
+
+def test_bfloat16_runs_as_float32_where_the_cpu_lacks_it(monkeypatch):
+    monkeypatch.setattr(unet, "native_bfloat16", lambda: False)
+    assert runnable_dtype("bfloat16") == "float32" and runnable_dtype("float32") == "float32"
+    monkeypatch.setattr(unet, "native_bfloat16", lambda: True)
+    assert runnable_dtype("bfloat16") == "bfloat16" and runnable_dtype("float32") == "float32"
+    with pytest.raises(ValueError, match="compute_dtype"):
+        runnable_dtype("float16")
