@@ -17,7 +17,10 @@
    ``K'``. The cloud is stored in the dataset's object frame (normalised frame -> anchor camera
    frame by the bounds -> object frame by the anchor's label, ``x_obj = T_0^-1 x_anchor``), so PnP
    returns the object-to-camera pose directly: the anchor transfer is folded into the cloud.
-5. **RGB-D** (the paper's Ours(D)), optional: render the NeRF's depth at the estimated pose and
+5. **Silhouette distance**, optional (``silhouette_range`` > 0; an addition to the paper): the
+   NeRF's silhouette is rendered at the PnP pose and the object moved along its viewing ray to
+   where that silhouette fits the crop's mask best (`nerffeat_lite.silhouette_depth`).
+6. **RGB-D** (the paper's Ours(D)), optional: render the NeRF's depth at the estimated pose and
    shift the translation along the camera's z axis by the median difference to the sensor depth.
 """
 
@@ -34,7 +37,8 @@ import torch
 from nerffeat_lite.cameras import invert_pose
 from nerffeat_lite.crops import SquareCrop, crop_image, crop_mask, square_crop_around_mask
 from nerffeat_lite.pnp import PnPConfig, PnPResult, solve_pnp
-from nerffeat_lite.render_image import render_image
+from nerffeat_lite.render_image import RenderedImage, render_image
+from nerffeat_lite.silhouette_depth import best_distance_scale, distance_factors
 from nerffeat_lite.stage1 import UNIT_BOX, Stage1Model
 from nerffeat_lite.stage2 import Stage2Model
 from nerffeat_lite.stage2_eval import FeatureCloud
@@ -69,8 +73,17 @@ class InferenceConfig:
             paper's naive PnP; see the module docstring).
         candidate_separation: least distance between a pixel's candidates, as a fraction of
             the feature cloud's bounding-box diagonal (so the k are not one point's neighbours).
+        silhouette_range: largest relative change of the object's distance that the
+            silhouette correction (`nerffeat_lite.silhouette_depth`) may make to a PnP pose, in
+            steps of about 1 %; 0 (the default) turns it off, as the paper's RGB pipeline. It
+            needs an accurate mask: on the gadget (`benchmarks/inference.py --set
+            silhouette_range=0.15`, 40 clean and 20 occluded views) ADD with the dataset's masks
+            went 0.75 -> 0.88 on clean views but 0.60 -> 0.50 on occluded ones (the occluder's
+            hole pulls the object away), and with the mask head's masks 0.75 -> 0.25 on clean
+            views; it costs one NeRF render (31 ms per image on 2 AMD EPYC cores).
         margin: crop side over the mask box's longer side (as in training).
-        depth_samples: samples per ray of the RGB-D depth render.
+        depth_samples: samples per ray of the NeRF renders at the estimated pose (the silhouette
+            correction, the RGB-D depth).
         pnp: PnP-RANSAC settings.
     """
 
@@ -81,6 +94,7 @@ class InferenceConfig:
     mask_scale: float = 1.0
     candidates: int = 1
     candidate_separation: float = 0.1
+    silhouette_range: float = 0.0
     margin: float = 1.2
     depth_samples: int = 64
     pnp: PnPConfig = field(default_factory=PnPConfig)
@@ -100,6 +114,8 @@ class InferenceConfig:
             raise ValueError(
                 f"candidate_separation must be in [0, 1), got {self.candidate_separation}"
             )
+        if not 0.0 <= self.silhouette_range < 1.0:
+            raise ValueError(f"silhouette_range must be in [0, 1), got {self.silhouette_range}")
         if not 0.0 < self.mask_scale <= 1.0:
             raise ValueError(f"mask_scale must be in (0, 1], got {self.mask_scale}")
 
@@ -265,11 +281,15 @@ class PoseEstimator:
         seconds["pnp"] = time.perf_counter() - clock
         if not result.success:
             return self._failure(mask, crop, (pixels, points, result.inliers), seconds, start)
+        pose, clock = result.pose.copy(), time.perf_counter()
+        if self.config.silhouette_range > 0:
+            pose = self.silhouette_corrected(pose, crop, K_crop, pixels_mask.numpy())
+        seconds["silhouette"] = time.perf_counter() - clock
         seconds["depth"] = 0.0
         seconds["total"] = time.perf_counter() - start
         prediction = PosePrediction(
             True,
-            result.pose.copy(),
+            pose,
             float(len(result.inliers)),
             crop,
             mask,
@@ -385,17 +405,13 @@ class PoseEstimator:
         )
 
     @torch.no_grad()
-    def _depth_shift(
-        self, pose: np.ndarray, crop: SquareCrop, K_crop: np.ndarray, sensor: np.ndarray
-    ) -> float:
-        """Median of sensor minus rendered NeRF depth (mm) where both are known, else 0.
-
-        ``sensor`` is the crop's depth (mm), zeroed outside the object's mask so that occluders
-        do not pull the median."""
+    def _render(self, pose: np.ndarray, crop: SquareCrop, K_crop: np.ndarray) -> RenderedImage:
+        """The NeRF rendered over the ``crop`` (intrinsics ``K_crop``) with the object at the
+        ``(4, 4)`` object-to-camera ``pose`` (mm); depth in normalised units."""
         stage1 = self.model.stage1
         anchor_to_camera = torch.as_tensor(pose) @ invert_pose(stage1.anchor[None].double())[0]
         normalised = torch.as_tensor(stage1.bounds.normalise_pose(anchor_to_camera[None].numpy()))
-        render = render_image(
+        return render_image(
             stage1.renderable,
             torch.as_tensor(K_crop).float(),
             normalised[0].float(),
@@ -404,6 +420,47 @@ class PoseEstimator:
             *UNIT_BOX,
             n_samples=self.config.depth_samples,
         )
-        rendered = render.depth.numpy() * stage1.bounds.scale
+
+    def silhouette_corrected(
+        self, pose: np.ndarray, crop: SquareCrop, K_crop: np.ndarray, mask: np.ndarray
+    ) -> np.ndarray:
+        """The pose moved along the ray through the object's origin to where the NeRF's
+        silhouette fits the mask best (`nerffeat_lite.silhouette_depth`), within
+        ``config.silhouette_range`` of its distance; what `predict` applies when that is > 0.
+
+        Args:
+            pose: ``(4, 4)`` object-to-camera pose (mm), e.g. PnP's.
+            crop: the crop the mask is in.
+            K_crop: ``(3, 3)`` the crop's intrinsics.
+            mask: ``(size, size)`` bool object pixels of the crop.
+
+        Returns:
+            ``(4, 4)`` the pose with its translation scaled (a copy; the pose itself when the
+            object is not in front of the camera).
+        """
+        if pose[2, 3] <= 0:  # behind the camera: nothing to compare
+            return pose
+        silhouette = self._render(pose, crop, K_crop).silhouette.numpy()
+        centre = K_crop @ pose[:3, 3]
+        scale, _ = best_distance_scale(
+            silhouette,
+            mask,
+            (centre[0] / centre[2], centre[1] / centre[2]),
+            distance_factors(self.config.silhouette_range),
+        )
+        corrected = pose.copy()
+        corrected[:3, 3] *= scale
+        return corrected
+
+    @torch.no_grad()
+    def _depth_shift(
+        self, pose: np.ndarray, crop: SquareCrop, K_crop: np.ndarray, sensor: np.ndarray
+    ) -> float:
+        """Median of sensor minus rendered NeRF depth (mm) where both are known, else 0.
+
+        ``sensor`` is the crop's depth (mm), zeroed outside the object's mask so that occluders
+        do not pull the median."""
+        render = self._render(pose, crop, K_crop)
+        rendered = render.depth.numpy() * self.model.stage1.bounds.scale
         both = (render.silhouette.numpy() > 0.5) & (sensor > 0)
         return float(np.median(sensor[both] - rendered[both])) if both.any() else 0.0

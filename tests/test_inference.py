@@ -6,6 +6,7 @@ import torch
 from nerffeat_lite.bounds import Bounds
 from nerffeat_lite.crops import SquareCrop, crop_image, crop_mask
 from nerffeat_lite.fields import GridField
+from nerffeat_lite.fields.analytic import ConstantBox
 from nerffeat_lite.fields.siren import SirenField
 from nerffeat_lite.inference import (
     InferenceConfig,
@@ -96,6 +97,8 @@ def test_bad_inputs_are_named():
         InferenceConfig(mask_scale=0.0)
     with pytest.raises(ValueError, match="mask_refinements"):
         InferenceConfig(mask_refinements=-1)
+    with pytest.raises(ValueError, match="silhouette_range"):
+        InferenceConfig(silhouette_range=1.0)
 
 
 def _flat_estimator(config: InferenceConfig) -> PoseEstimator:
@@ -219,3 +222,41 @@ def test_candidates_let_pnp_use_every_pixel_of_a_symmetric_object():
     )
     np.testing.assert_allclose(both.pose[:3, :3], found[:3, :3], atol=1e-3)
     np.testing.assert_allclose(both.pose[:3, 3], found[:3, 3], atol=0.1)
+
+
+def test_the_silhouette_correction_moves_a_misplaced_box_back_to_its_distance():
+    # A 60 x 40 x 30 mm box (normalised frame = object frame / 50 mm) at 500 mm. The mask is the
+    # convex hull of its projected corners (OpenCV, independent of the NeRF renderer); the PnP
+    # pose is 8 % too far or too near. The correction must restore the distance and the rotation.
+    half = np.array([30.0, 20.0, 15.0])
+    bounds = Bounds(
+        centre=[0.0, 0.0, 0.0],
+        half_extent=[50.0, 50.0, 50.0],
+        scale=50.0,
+        hull=np.ones((4, 4, 4), dtype=bool),
+    )
+    box = ConstantBox(200.0, -half / 50.0, half / 50.0)
+    stage1 = Stage1Model(box, bounds, torch.eye(4, dtype=torch.float64), Stage1Config())
+    config = Stage2Config(crop_size=64, unet_widths=(4,), siren_width=8)
+    model = Stage2Model(stage1, SirenField(12, 8), UNet(12, (4,)), config)
+    cloud = FeatureCloud(points=torch.zeros(1, 3), features=torch.randn(1, 12))
+    estimator = PoseEstimator(model, cloud, InferenceConfig(silhouette_range=0.15))
+    pose = np.eye(4)
+    pose[:3, :3] = cv2.Rodrigues(np.array([0.5, -0.3, 0.2]))[0]
+    pose[:3, 3] = [10.0, -5.0, 500.0]
+    K = np.array([[200.0, 0.0, 80.0], [0.0, 200.0, 60.0], [0.0, 0.0, 1.0]])
+    centre = K @ pose[:3, 3]
+    crop = SquareCrop(center=(centre[0] / centre[2], centre[1] / centre[2]), side=40.0, size=64)
+    K_crop = crop.intrinsics(K)
+    corners = np.array(np.meshgrid(*[(-h, h) for h in half])).reshape(3, -1).T
+    projected = (corners @ pose[:3, :3].T + pose[:3, 3]) @ K_crop.T
+    hull = cv2.convexHull((projected[:, :2] / projected[:, 2:]).astype(np.float32))
+    mask = np.array(  # pixel centres inside the hull
+        [[cv2.pointPolygonTest(hull, (u, v), False) > 0 for u in range(64)] for v in range(64)]
+    )
+    for factor in (1.08, 0.92):
+        misplaced = pose.copy()
+        misplaced[:3, 3] *= factor
+        corrected = estimator.silhouette_corrected(misplaced, crop, K_crop, mask)
+        np.testing.assert_allclose(corrected[:3, :3], pose[:3, :3])
+        np.testing.assert_allclose(corrected[:3, 3], pose[:3, 3], rtol=0.015)
