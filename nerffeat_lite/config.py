@@ -136,10 +136,10 @@ class SeriesConfig:
         symmetry_gate: the recalls notebook 05 asserts for them (a floor under the target,
             ADD-S 0.90 on clean views with predicted masks); the asymmetric gadget's row is
             held to ``inference_gate`` there, as in notebook 04. None in both profiles: the
-            texture-less objects give few poses yet (brick and ring ADD-S 0.00 and 0.20, full).
+            texture-less objects give few poses yet (brick and ring ADD-S 0.03 and 0.12, full).
         symmetry_any_gate: the fraction of a symmetric object's matches that must lie on *some*
             symmetric copy of the true point (`nerffeat_lite.symmetry_bias`), and above the
-            regression baseline's (full: brick 0.25 vs 0.06, ring 0.95 vs 0.00).
+            regression baseline's (full: brick 0.29 vs 0.05, ring 0.95 vs 0.00).
         ablation_views: training-view counts of notebook 06's rows.
         ablation_mask_errors: segmentation errors of notebook 06's rows.
         ablation_gate: the recalls notebook 06's view and mask rows must keep (its reference
