@@ -1,16 +1,25 @@
-"""Stage-2 step time with the batches made in the loop vs ahead by a worker process.
+"""Stage-2 step time by torch threads and by where the batches are made (loop or worker process).
 
-Usage: .venv/bin/python benchmarks/prefetch.py [--object gadget] [--steps 100] [--rounds 6]
+Usage: .venv/bin/python benchmarks/prefetch.py [--object gadget] [--steps 100] [--rounds 3]
+       [--threads N]
 
 Trains the full profile's stage 2 for ``--steps`` steps, ``--rounds`` times with each setting,
-alternating (so that the machine's load, which drifts on shared cores, hits both alike), and
-prints each run's seconds and the mean time per step. Both settings train the same model (the
-batch stream does not depend on the worker). Prints figures; asserts nothing.
+the settings alternating (so that the machine's load, which drifts on shared cores, hits all
+alike), and prints each run's seconds and the mean time per step. The settings:
+
+- one thread, batches made ahead by a worker process (the previous default);
+- ``--threads`` threads (default: torch's), batches made in the loop (the default where no core
+  is spare beyond torch's threads, `nerffeat_lite.prefetch.default_workers`);
+- ``--threads`` threads, batches made by a worker.
+
+Runs with the same thread count train the same model (the batch stream does not depend on the
+worker); another thread count changes float summation order. Prints figures; asserts nothing.
 """
 
 import argparse
 import dataclasses
-import time
+
+import torch
 
 from data_synth import make_object
 from nerffeat_lite.cache import synthetic_dataset
@@ -25,7 +34,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--object", default="gadget")
     parser.add_argument("--steps", type=int, default=100)
-    parser.add_argument("--rounds", type=int, default=6)
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--threads", type=int, default=torch.get_num_threads())
     args = parser.parse_args()
     config = preset("full")
     settings = dataclasses.replace(config.stage2, steps=args.steps)
@@ -34,21 +44,27 @@ def main() -> None:
     stage1, _ = stage1_model(root, obj_id, config.stage1, config.seed)
     views = load_views(root, obj_id, settings.crop_size, segment=False)
     surfaces = surface_maps(stage1, views, settings.surface_samples)
-    seconds = {0: [], 1: []}
-    losses = {0: set(), 1: set()}
-    for round_ in range(2 * args.rounds):
-        workers = round_ % 2
-        start = time.perf_counter()
-        model = fit_stage2(
-            stage1, views, settings, config.seed, False, surfaces, batch_workers=workers
-        )
-        seconds[workers].append(time.perf_counter() - start)
-        losses[workers].add(model.history[-1]["loss"])
-    for workers, label in ((0, "batches made in the loop"), (1, "batches made by a worker")):
-        runs = " ".join(f"{s:.1f}" for s in seconds[workers])
-        per_step = 1000.0 * sum(seconds[workers]) / (len(seconds[workers]) * args.steps)
-        print(f"{label}: {per_step:.1f} ms/step (runs, s: {runs})")
-    print(f"same final loss in every run: {len(losses[0] | losses[1]) == 1}")
+    runs = {
+        (1, 1): "1 thread, batches made by a worker",
+        (args.threads, 0): f"{args.threads} threads, batches made in the loop",
+        (args.threads, 1): f"{args.threads} threads, batches made by a worker",
+    }
+    seconds = {run: [] for run in runs}
+    losses = {run: set() for run in runs}
+    for _ in range(args.rounds):
+        for threads, workers in runs:
+            torch.set_num_threads(threads)
+            model = fit_stage2(
+                stage1, views, settings, config.seed, False, surfaces, batch_workers=workers
+            )
+            seconds[threads, workers].append(model.history[-1]["seconds"])
+            losses[threads, workers].add(model.history[-1]["loss"])
+    for run, label in runs.items():
+        times = " ".join(f"{s:.1f}" for s in seconds[run])
+        per_step = 1000.0 * sum(seconds[run]) / (len(seconds[run]) * args.steps)
+        print(f"{label:40s} {per_step:6.1f} ms/step (runs, s: {times})")
+    same = len(losses[args.threads, 0] | losses[args.threads, 1]) == 1
+    print(f"same final loss with and without the worker at {args.threads} threads: {same}")
 
 
 if __name__ == "__main__":

@@ -9,9 +9,8 @@ version, so that a notebook re-run reads them back and a user can add a row by a
 
 `run_rows` runs the missing rows in worker processes (one torch thread each): on a 2-core machine
 two one-thread trainings finish sooner than the same trainings one after another with two threads.
-A row's stage 2 is the same either way (its steps always run in one thread,
-`nerffeat_lite.stage2.train_steps`); a stage 1 fitted in a worker may differ slightly from one
-fitted here with two threads (threads change float summation order).
+A row trained in a worker may differ slightly from the same row trained here with two threads
+(threads change float summation order, `nerffeat_lite.stage2.train_steps`).
 
 Rows that train on the pipeline's data (all views, ground-truth masks) reuse its cached stage 1,
 and the row with no change at all its cached stage 2 (notebooks 03 and 04).

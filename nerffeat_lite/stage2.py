@@ -16,8 +16,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import torch
@@ -350,17 +349,6 @@ class TrainingBatches:
         return self.pool[torch.randint(self.pool.shape[0], (count,), generator=self._negatives)]
 
 
-@contextmanager
-def one_torch_thread() -> Iterator[None]:
-    """Run the block with one torch thread, then restore the process's thread count."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(threads)
-
-
 def train_steps(
     config: Stage2Config,
     optimizers: list[torch.optim.Optimizer],
@@ -388,40 +376,40 @@ def train_steps(
             time is excluded from the clock.
         callback_every: steps between callbacks.
 
-    The steps run in one torch thread, whatever the process's setting: a second thread gains
-    little on these small tensors, the result then does not depend on the machine's core count
-    (threads change float summation order), and the spare core makes the batches ahead
-    (`nerffeat_lite.prefetch`).
+    The steps run in the process's torch threads: on a 2-core AMD EPYC (AVX2, float32 U-Net) a
+    default stage-2 step took 144.8 ms in one thread with a worker making the batches and
+    107.5 ms in two threads with the batches made in the loop (`benchmarks/prefetch.py
+    --rounds 3`, side by side).
+    `nerffeat_lite.ablation`'s workers run two one-thread trainings side by side instead. A
+    model is reproducible for a thread count; another count changes float summation order and
+    so the model slightly.
     """
-    with one_torch_thread():
-        start = time.perf_counter()
-        bar = tqdm(total=config.steps, desc=description, disable=not progress)
-        for step in range(1, config.steps + 1):
-            if time.perf_counter() - start > config.max_seconds:
-                break
-            for optimizer in optimizers:
-                for group in optimizer.param_groups:
-                    if "peak" in group:
-                        group["lr"] = group["peak"] * config.learning_rate_factor(step)
-            losses = step_losses()
-            for optimizer in optimizers:
-                optimizer.zero_grad(set_to_none=True)
-            losses["loss"].backward()
-            for optimizer in optimizers:
-                optimizer.step()
-            record = {name: value.item() for name, value in losses.items()}
-            history.append({"step": step, "seconds": time.perf_counter() - start, **record})
-            bar.update(1)
-            bar.set_postfix(
-                {name: f"{value:.3f}" for name, value in record.items() if name != "loss"}
-            )
-            if callback is not None and step % callback_every == 0:
-                paused = time.perf_counter()
-                callback(step)
-                start += time.perf_counter() - paused
-        bar.close()
-        if callback is not None and history:
-            callback(history[-1]["step"])
+    start = time.perf_counter()
+    bar = tqdm(total=config.steps, desc=description, disable=not progress)
+    for step in range(1, config.steps + 1):
+        if time.perf_counter() - start > config.max_seconds:
+            break
+        for optimizer in optimizers:
+            for group in optimizer.param_groups:
+                if "peak" in group:
+                    group["lr"] = group["peak"] * config.learning_rate_factor(step)
+        losses = step_losses()
+        for optimizer in optimizers:
+            optimizer.zero_grad(set_to_none=True)
+        losses["loss"].backward()
+        for optimizer in optimizers:
+            optimizer.step()
+        record = {name: value.item() for name, value in losses.items()}
+        history.append({"step": step, "seconds": time.perf_counter() - start, **record})
+        bar.update(1)
+        bar.set_postfix({name: f"{value:.3f}" for name, value in record.items() if name != "loss"})
+        if callback is not None and step % callback_every == 0:
+            paused = time.perf_counter()
+            callback(step)
+            start += time.perf_counter() - paused
+    bar.close()
+    if callback is not None and history:
+        callback(history[-1]["step"])
 
 
 def fit_stage2(

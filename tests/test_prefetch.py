@@ -1,4 +1,5 @@
 import multiprocessing
+import os
 
 import pytest
 import torch
@@ -42,13 +43,17 @@ def test_a_stream_dropped_early_stops_cleanly():
     del stream
 
 
-def test_default_workers_follow_the_thread_count_and_the_fork_support(monkeypatch):
+def test_default_workers_need_a_spare_cpu_and_fork_support(monkeypatch):
     threads = torch.get_num_threads()
+    monkeypatch.setattr(os, "cpu_count", lambda: 4)
     try:
         torch.set_num_threads(1)
-        assert default_workers() == 0
+        assert default_workers() == 0  # one-thread processes run side by side
         torch.set_num_threads(2)
         assert default_workers() == 1
+        torch.set_num_threads(4)
+        assert default_workers() == 0  # the steps use every CPU
+        torch.set_num_threads(2)
         monkeypatch.setattr(multiprocessing, "get_all_start_methods", lambda: ["spawn"])
         assert default_workers() == 0  # Windows: no fork, no worker
     finally:

@@ -260,21 +260,13 @@ def test_untrained_model_is_the_initialisation_of_training(stage1, views, surfac
             assert ka == kb and torch.equal(va, vb)
 
 
-def test_the_model_does_not_depend_on_the_thread_count_or_the_prefetching_worker(
-    stage1, views, surfaces
-):
-    # Two threads: batches made ahead by a worker process; one thread: made in the loop.
-    models = []
-    threads = torch.get_num_threads()
-    try:
-        for count in (2, 1):
-            torch.set_num_threads(count)
-            models.append(
-                fit_stage2(stage1, views, TINY, seed=0, progress=False, surfaces=surfaces)
-            )
-    finally:
-        torch.set_num_threads(threads)
-    assert torch.get_num_threads() == threads
+def test_the_model_does_not_depend_on_the_prefetching_worker(stage1, views, surfaces):
+    models = [
+        fit_stage2(
+            stage1, views, TINY, seed=0, progress=False, surfaces=surfaces, batch_workers=workers
+        )
+        for workers in (1, 0)
+    ]
     for a, b in zip(
         models[0].cnn.state_dict().values(), models[1].cnn.state_dict().values(), strict=True
     ):
