@@ -36,6 +36,7 @@ import torch
 
 from nerffeat_lite.cameras import invert_pose
 from nerffeat_lite.crops import SquareCrop, crop_image, crop_mask, square_crop_around_mask
+from nerffeat_lite.matching import best_matches
 from nerffeat_lite.pnp import PnPConfig, PnPResult, solve_pnp
 from nerffeat_lite.render_image import RenderedImage, render_image
 from nerffeat_lite.silhouette_depth import best_distance_scale, distance_factors
@@ -213,6 +214,15 @@ class PoseEstimator:
         features, logits = self.model.cnn(tensor.permute(2, 0, 1)[None])
         return features[0].permute(1, 2, 0), logits[0]
 
+    @torch.no_grad()
+    def _mask_logits(self, image: np.ndarray) -> torch.Tensor:
+        """``(H, W)`` mask logits of the U-Net on an ``(H, W, 3)`` float image, the same as
+        `_cnn`'s; only the mask channel is upsampled (the passes that only cut crops need no
+        features)."""
+        tensor = torch.from_numpy(np.ascontiguousarray(image, dtype=np.float32))
+        outputs = self.model.cnn.strided_outputs(tensor.permute(2, 0, 1)[None])
+        return self.model.cnn.upsampled(outputs[:, -1:], *image.shape[:2])[0, 0]
+
     def predict(
         self,
         rgb: np.ndarray,
@@ -249,14 +259,14 @@ class PoseEstimator:
         if not mask.any():
             return self._failure(mask, None, empty, seconds, start)
         crop = square_crop_around_mask(mask, self.crop_size, self.config.margin)
-        features, logits = self._cnn(crop_image(image, crop))
         for _ in range(self.config.mask_refinements if predicted else 0):
+            logits = self._mask_logits(crop_image(image, crop))
             refined = _uncrop_mask(largest_component(logits.numpy() > 0), crop, mask.shape)
             if not refined.any():  # no object in the crop, or only past the image's border
                 break
             mask = refined
             crop = square_crop_around_mask(mask, self.crop_size, self.config.margin)
-            features, logits = self._cnn(crop_image(image, crop))
+        features, logits = self._cnn(crop_image(image, crop))
         # A given mask is used as is; a predicted one is refined by the mask head on the crop.
         pixels_mask = torch.from_numpy(crop_mask(mask, crop))
         if predicted:
@@ -342,9 +352,9 @@ class PoseEstimator:
         height, width = image.shape[:2]
         scale = self.config.mask_scale
         if scale == 1.0:
-            return largest_component(self._cnn(image)[1].numpy() > 0)
+            return largest_component(self._mask_logits(image).numpy() > 0)
         small = (max(1, round(width * scale)), max(1, round(height * scale)))
-        logits = self._cnn(cv2.resize(image, small, interpolation=cv2.INTER_AREA))[1].numpy()
+        logits = self._mask_logits(cv2.resize(image, small, interpolation=cv2.INTER_AREA)).numpy()
         return largest_component(cv2.resize(logits, (width, height)) > 0)
 
     def correspondences(
@@ -362,10 +372,8 @@ class PoseEstimator:
         """
         if len(self.cloud_features) == 0:  # a geometry with no surface: nothing to match
             return features.new_zeros(0), np.zeros((0, 3))
-        similarity = (features @ self._cloud_features_t).detach()  # (M, N)
-        best = similarity.numpy().argmax(axis=1)  # numpy's argmax: ~5x torch's on this shape
-        scores = similarity[torch.arange(len(best)), torch.from_numpy(best)]
-        return scores, self.cloud_points[best]
+        scores, best = best_matches(features, self._cloud_features_t)
+        return scores, self.cloud_points[best.numpy()]
 
     def candidate_points(self, features: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
         """Each pixel's ``config.candidates`` best-matching cloud points, at least

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from nerffeat_lite.cameras import camera_rays, pixel_grid
+from nerffeat_lite.matching import best_matches
 from nerffeat_lite.stage2 import Stage2Model
 from nerffeat_lite.surface import SurfaceMaps, thin_points
 from nerffeat_lite.views import PosedViews
@@ -134,12 +135,13 @@ def evaluate_stage2(
     cloud_world = torch.as_tensor(
         model.stage1.bounds.from_normalised(cloud.points.double())
     ).float()
+    cloud_features_t = cloud.features.T.contiguous()
     per_view, errors, ious = [], [], []
     for view_features, view_logits, mask, depth, true_points in zip(
         features, logits, views.masks, views.depths, truth, strict=True
     ):
         pixels = mask & (depth > 0)
-        best = (view_features[pixels] @ cloud.features.T).argmax(dim=-1)
+        _, best = best_matches(view_features[pixels], cloud_features_t)
         distance = (cloud_world[best] - true_points[pixels]).norm(dim=-1)
         errors.append(distance)
         per_view.append(float((distance < threshold * diameter_mm).float().mean()))

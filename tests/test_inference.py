@@ -135,6 +135,15 @@ def test_reduced_mask_pass_gives_a_full_size_mask():
     np.testing.assert_array_equal(mask, largest_component(cv2.resize(logits, (40, 30)) > 0))
 
 
+def test_the_mask_only_pass_gives_the_full_pass_logits():
+    estimator = _flat_estimator(InferenceConfig())
+    estimator.model.cnn = UNet(12, (4, 8), stem_stride=2).eval()
+    image = np.random.default_rng(3).random((27, 38, 3)).astype(np.float32)
+    features, logits = estimator._cnn(image)
+    assert features.shape == (27, 38, 12)
+    torch.testing.assert_close(estimator._mask_logits(image), logits, rtol=0, atol=0)
+
+
 def test_a_crop_mask_goes_back_onto_the_source_image():
     mask = np.random.default_rng(2).random((40, 40)) > 0.5
     crop = SquareCrop(center=(19.5, 19.5), side=16.0, size=16)  # covers pixels 12..27, scale 1
@@ -158,6 +167,7 @@ def test_a_refined_mask_past_the_image_border_keeps_the_last_crop():
         return torch.randn(*image.shape[:2], 12), logits
 
     estimator._cnn = fake_cnn
+    estimator._mask_logits = lambda image: fake_cnn(image)[1]
     rgb = np.zeros((40, 40, 3), dtype=np.uint8)
     K = np.array([[50.0, 0, 20], [0, 50.0, 20], [0, 0, 1]])
     prediction = estimator.predict(rgb, K)
