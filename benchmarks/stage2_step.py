@@ -61,6 +61,8 @@ def main() -> None:
     prepared = [batches.next() for _ in range(args.steps)]
     ways = {"upsampled": upsampled_outputs_at, "strided": cnn_outputs_at}
     models = {name: untrained_stage2(stage1, settings, config.seed) for name in ways}
+    for model in models.values():
+        model.cnn.train()  # as in training (BatchNorm on the batch's statistics)
     optimizers = {name: feature_optimizer(model) for name, model in models.items()}
 
     def step(name, batch):

@@ -85,7 +85,7 @@ def fit_regression(
     surfaces = (
         surfaces if surfaces is not None else surface_maps(stage1, views, config.surface_samples)
     )
-    cnn = UNet(3, config.unet_widths, config.unet_stem_stride, config.unet_dtype)
+    cnn = UNet(3, config.unet_widths, config.unet_stem_stride, config.unet_dtype, config.unet_norm)
     model = RegressionModel(stage1, cnn, config)
     optimizer = torch.optim.Adam(
         [{"params": list(model.cnn.parameters()), "lr": config.lr_cnn, "peak": config.lr_cnn}]
@@ -106,7 +106,9 @@ def fit_regression(
 
     def on_step(step: int) -> None:
         callback(step, model)
+        model.cnn.train()  # an evaluating callback leaves it in eval mode (BatchNorm's matters)
 
+    model.cnn.train()
     train_steps(
         config,
         [optimizer],

@@ -29,7 +29,7 @@ from nerffeat_lite.infonce import info_nce
 from nerffeat_lite.prefetch import batch_stream
 from nerffeat_lite.stage1 import Stage1Model
 from nerffeat_lite.surface import SurfaceMaps, surface_maps
-from nerffeat_lite.unet import COMPUTE_DTYPES, UNet, native_bfloat16
+from nerffeat_lite.unet import COMPUTE_DTYPES, NORMS, UNet, native_bfloat16
 from nerffeat_lite.views import PosedViews
 
 __all__ = [
@@ -53,7 +53,11 @@ class Stage2Config:
 
     Attributes:
         crop_size: side of the square crops the CNN sees, pixels.
-        steps: optimisation steps (the schedules follow them, so runs are reproducible).
+        steps: optimisation steps (the schedules follow them, so runs are reproducible). With
+            BatchNorm (``unet_norm``), `benchmarks/stage2.py --steps N` on the gadget: 1700
+            steps reached accuracy / IoU 0.844 / 0.857 in 178.1 s of training, 2000 steps
+            0.871 / 0.861 (in 229.6 s on a busier machine); 1600 keep stage 2 within its
+            3-minute target on 2 AMD EPYC cores with the accuracy target met.
         max_seconds: generous safety cap on wall time (training stops early past it).
         batch_images: training views per step (the paper: 16 images of the same object; 8 here
             buys twice the steps in the same CPU time).
@@ -82,6 +86,11 @@ class Stage2Config:
             side by side): accuracy / IoU 0.610 / 0.769 vs 0.599 / 0.760 for float32, 1000 steps
             in 161.5 vs 195.2 s. On an AVX2-only AMD EPYC a U-Net step took 14 times as long in
             bfloat16 as in float32.
+        unet_norm: the U-Net's normalisation (`nerffeat_lite.unet.UNet`), ``"batch"`` or
+            ``"group"``. On the gadget, 2000 steps (`benchmarks/stage2.py --set
+            unet_norm=...`): BatchNorm reached correspondence accuracy 0.871 and mask IoU 0.861
+            against 0.785 / 0.794 for GroupNorm (notebook 03's earlier clean run), its steps
+            about 5 % slower (a U-Net forward + backward 64-69 vs 60-65 ms, side by side).
         siren_width, siren_layers, siren_omega0: feature field (the paper's code: 256, 2, 30;
             omega0 = 10 gives smoother initial features that a CNN learns faster: measured
             correspondence accuracy 0.27 vs 0.19 after 600 steps on the gadget).
@@ -100,7 +109,7 @@ class Stage2Config:
     """
 
     crop_size: int = 64
-    steps: int = 2000
+    steps: int = 1600
     max_seconds: float = 900.0
     batch_images: int = 8
     positives_per_image: int = 256
@@ -109,6 +118,7 @@ class Stage2Config:
     unet_widths: tuple[int, ...] = (32, 32, 64)
     unet_stem_stride: int = 2
     unet_dtype: str = "auto"
+    unet_norm: str = "batch"
     siren_width: int = 256
     siren_layers: int = 2
     siren_omega0: float = 10.0
@@ -136,6 +146,8 @@ class Stage2Config:
             raise ValueError(
                 f"unet_dtype must be 'auto' or one of {COMPUTE_DTYPES}, got {self.unet_dtype!r}"
             )
+        if self.unet_norm not in NORMS:
+            raise ValueError(f"unet_norm must be one of {NORMS}, got {self.unet_norm!r}")
         if self.max_seconds <= 0 or self.warmup_steps < 0:
             raise ValueError("max_seconds must be positive and warmup_steps non-negative")
         if isinstance(self.augment, dict):  # rebuilt from a checkpoint
@@ -255,7 +267,11 @@ def _initial_model(stage1: Stage1Model, config: Stage2Config) -> Stage2Model:
             config.feature_dim, config.siren_width, config.siren_layers, config.siren_omega0
         ),
         cnn=UNet(
-            config.feature_dim, config.unet_widths, config.unet_stem_stride, config.unet_dtype
+            config.feature_dim,
+            config.unet_widths,
+            config.unet_stem_stride,
+            config.unet_dtype,
+            config.unet_norm,
         ),
         config=config,
     )
@@ -469,7 +485,9 @@ def fit_stage2(
 
     def on_step(step: int) -> None:
         callback(step, model)
+        model.cnn.train()  # an evaluating callback leaves it in eval mode (BatchNorm's matters)
 
+    model.cnn.train()
     train_steps(
         config,
         [optimizer],

@@ -77,10 +77,11 @@ def load_stage2(path: str | Path, stage1: Stage1Model | None = None) -> Stage2Mo
         raise CheckpointError(path, "not a stage-2 checkpoint")
     stage1 = stage1 if stage1 is not None else load_stage1(payload["stage1_path"])
     with rebuilding(path):
-        config = Stage2Config(**payload["config"])
+        cnn_config = dict(payload["cnn_config"])
+        cnn_config.setdefault("norm", "group")  # written before the option: GroupNorm
+        config = Stage2Config(**{"unet_norm": cnn_config["norm"], **payload["config"]})
         feature_field = SirenField(**payload["feature_field_config"])
         feature_field.load_state_dict(payload["feature_field_state"])
-        cnn_config = dict(payload["cnn_config"])
         cnn_config["compute_dtype"] = runnable_dtype(cnn_config.get("compute_dtype", "float32"))
         cnn = UNet(**cnn_config)
         cnn.load_state_dict(payload["cnn_state"])

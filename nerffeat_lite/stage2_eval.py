@@ -28,7 +28,7 @@ __all__ = ["FeatureCloud", "Stage2Metrics", "cnn_outputs", "evaluate_stage2", "f
 def cnn_outputs(
     model: Stage2Model, images: torch.Tensor, chunk: int = 16
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Run the U-Net on crops.
+    """Run the U-Net on crops, in eval mode (the model's mode is restored afterwards).
 
     Args:
         model: trained model.
@@ -40,12 +40,14 @@ def cnn_outputs(
     """
     if images.ndim != 4 or images.shape[-1] != 3:
         raise ValueError(f"images must have shape (N, R, R, 3), got {tuple(images.shape)}")
+    training = model.cnn.training
     model.cnn.eval()
     features, logits = [], []
     for start in range(0, images.shape[0], chunk):
         f, m = model.cnn(images[start : start + chunk].permute(0, 3, 1, 2).contiguous())
         features.append(f.permute(0, 2, 3, 1))
         logits.append(m)
+    model.cnn.train(training)
     return torch.cat(features), torch.cat(logits)
 
 

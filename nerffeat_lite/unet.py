@@ -2,12 +2,15 @@
 
 Encoder levels halve the resolution (max pooling) and double the width; the decoder upsamples
 bilinearly, concatenates the encoder's map of the same level (skip connection) and convolves.
-Each convolution block is ``(conv 3x3 -> GroupNorm -> ReLU) x 2``. GroupNorm instead of
-BatchNorm keeps training and inference identical and works for any batch size (the batch-size
-ablation trains with one image). Inputs of any size are padded to a multiple of ``2^levels``
-and the output is cropped back, so odd sizes work. No pretrained weights (none are available
-offline); the paper's U-Net has a ResNet-18 encoder and sees 224 px crops, this one is sized for
-64-96 px crops on a CPU.
+Each convolution block is ``(conv 3x3 -> norm -> ReLU) x 2``, the norm BatchNorm or GroupNorm
+(``norm``). BatchNorm trains faster here (`nerffeat_lite.stage2.Stage2Config.unet_norm`); it
+normalises with the batch's statistics in training and with running averages in ``eval()`` mode,
+so an evaluated image's output does not depend on its batch mates, and it trains with any batch
+whose maps have more than one pixel (the batch-size ablation trains on one image at a time).
+GroupNorm normalises each image alone in both modes. Inputs of any size are padded to a
+multiple of ``2^levels`` and the output is cropped back, so odd sizes work. No pretrained weights
+(none are available offline); the paper's U-Net has a ResNet-18 encoder and sees 224 px crops,
+this one is sized for 64-96 px crops on a CPU.
 """
 
 from __future__ import annotations
@@ -15,9 +18,17 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-__all__ = ["COMPUTE_DTYPES", "UNet", "native_bfloat16", "runnable_dtype"]
+__all__ = [
+    "COMPUTE_DTYPES",
+    "NORMS",
+    "FirstBatchNorm2d",
+    "UNet",
+    "native_bfloat16",
+    "runnable_dtype",
+]
 
 COMPUTE_DTYPES = ("float32", "bfloat16")
+NORMS = ("batch", "group")
 
 
 def native_bfloat16() -> bool:
@@ -40,16 +51,35 @@ def runnable_dtype(compute_dtype: str) -> str:
     return "float32" if compute_dtype == "bfloat16" and not native_bfloat16() else compute_dtype
 
 
-def _block(in_channels: int, out_channels: int) -> torch.nn.Sequential:
-    def group_norm(channels: int) -> torch.nn.GroupNorm:
+class FirstBatchNorm2d(torch.nn.BatchNorm2d):
+    """BatchNorm whose running statistics start at the first training batch's statistics
+    (momentum 1 on that batch) instead of mean 0 and variance 1, then follow the usual
+    exponential average (momentum 0.1): after a short training, eval mode normalises with its
+    data's statistics rather than with the initial values (after 5 steps those would still weigh
+    0.9^5 = 59 %). The state dict is BatchNorm2d's."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.training and int(self.num_batches_tracked) == 0:
+            momentum, self.momentum = self.momentum, 1.0
+            try:
+                return super().forward(x)
+            finally:
+                self.momentum = momentum
+        return super().forward(x)
+
+
+def _block(in_channels: int, out_channels: int, norm: str) -> torch.nn.Sequential:
+    def normalisation(channels: int) -> torch.nn.Module:
+        if norm == "batch":
+            return FirstBatchNorm2d(channels)
         return torch.nn.GroupNorm(min(8, channels // 4) or 1, channels)
 
     return torch.nn.Sequential(
         torch.nn.Conv2d(in_channels, out_channels, 3, padding=1, bias=False),
-        group_norm(out_channels),
+        normalisation(out_channels),
         torch.nn.ReLU(inplace=True),
         torch.nn.Conv2d(out_channels, out_channels, 3, padding=1, bias=False),
-        group_norm(out_channels),
+        normalisation(out_channels),
         torch.nn.ReLU(inplace=True),
     )
 
@@ -68,6 +98,8 @@ class UNet(torch.nn.Module):
             (the convolutions, and the layers that take their outputs, in bfloat16); the
             outputs are float32 either way. bfloat16 is faster on CPUs with AMX or AVX512-BF16
             and much slower on CPUs without (`native_bfloat16`).
+        norm: ``"batch"`` (BatchNorm) or ``"group"`` (GroupNorm, the default, which checkpoints
+            written before this option hold); see the module docstring.
 
     Example:
         >>> net = UNet(feature_dim=12, widths=(8, 16))
@@ -82,6 +114,7 @@ class UNet(torch.nn.Module):
         widths: tuple[int, ...] = (16, 32, 64, 128),
         stem_stride: int = 1,
         compute_dtype: str = "float32",
+        norm: str = "group",
     ):
         super().__init__()
         widths = tuple(int(w) for w in widths)
@@ -93,8 +126,10 @@ class UNet(torch.nn.Module):
             raise ValueError(f"stem_stride must be >= 1, got {stem_stride}")
         if compute_dtype not in COMPUTE_DTYPES:
             raise ValueError(f"compute_dtype must be one of {COMPUTE_DTYPES}: {compute_dtype!r}")
+        if norm not in NORMS:
+            raise ValueError(f"norm must be one of {NORMS}, got {norm!r}")
         self.feature_dim, self.widths, self.stem_stride = feature_dim, widths, stem_stride
-        self.compute_dtype = compute_dtype
+        self.compute_dtype, self.norm = compute_dtype, norm
         self.stem = (
             torch.nn.Conv2d(3, widths[0], 3, stride=stem_stride, padding=1)
             if stem_stride > 1
@@ -102,10 +137,11 @@ class UNet(torch.nn.Module):
         )
         first_in = 3 if self.stem is None else widths[0]
         self.encoder = torch.nn.ModuleList(
-            _block(a, b) for a, b in zip((first_in,) + widths[:-1], widths, strict=True)
+            _block(a, b, norm) for a, b in zip((first_in,) + widths[:-1], widths, strict=True)
         )
         self.decoder = torch.nn.ModuleList(
-            _block(widths[i + 1] + widths[i], widths[i]) for i in reversed(range(len(widths) - 1))
+            _block(widths[i + 1] + widths[i], widths[i], norm)
+            for i in reversed(range(len(widths) - 1))
         )
         self.head = torch.nn.Conv2d(widths[0], feature_dim + 1, 1)
 
@@ -116,6 +152,7 @@ class UNet(torch.nn.Module):
             "widths": list(self.widths),
             "stem_stride": self.stem_stride,
             "compute_dtype": self.compute_dtype,
+            "norm": self.norm,
         }
 
     def strided_outputs(self, images: torch.Tensor) -> torch.Tensor:

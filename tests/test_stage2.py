@@ -9,7 +9,7 @@ from nerffeat_lite import stage2, unet
 from nerffeat_lite.augment import AugmentConfig
 from nerffeat_lite.bop import load_models_info
 from nerffeat_lite.cameras import project_points
-from nerffeat_lite.checkpoints import CheckpointError
+from nerffeat_lite.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
 from nerffeat_lite.stage1 import Stage1Config, fit_stage1
 from nerffeat_lite.stage2 import (
     Stage2Config,
@@ -25,7 +25,12 @@ from nerffeat_lite.stage2_artifacts import (
     stage2_cache_path,
     stage2_model,
 )
-from nerffeat_lite.stage2_eval import evaluate_stage2, feature_cloud, true_surface_points
+from nerffeat_lite.stage2_eval import (
+    cnn_outputs,
+    evaluate_stage2,
+    feature_cloud,
+    true_surface_points,
+)
 from nerffeat_lite.surface import surface_maps, thin_points
 from nerffeat_lite.unet import UNet
 from nerffeat_lite.views import load_views
@@ -252,11 +257,13 @@ def test_untrained_model_is_the_initialisation_of_training(stage1, views, surfac
     config = dataclasses.replace(TINY, steps=1, lr_cnn=0.0, lr_field=0.0)
     trained_zero_lr = fit_stage2(stage1, views, config, seed=5, progress=False, surfaces=surfaces)
     untrained = untrained_stage2(stage1, config, seed=5)
+    # Parameters only: the training step's forward pass moves BatchNorm's running statistics.
     for a, b in (
         (trained_zero_lr.cnn, untrained.cnn),
         (trained_zero_lr.feature_field, untrained.feature_field),
     ):
-        for (ka, va), (kb, vb) in zip(a.state_dict().items(), b.state_dict().items(), strict=True):
+        pairs = zip(a.named_parameters(), b.named_parameters(), strict=True)
+        for (ka, va), (kb, vb) in pairs:
             assert ka == kb and torch.equal(va, vb)
 
 
@@ -309,3 +316,55 @@ def test_a_bfloat16_checkpoint_runs_in_float32_without_native_bfloat16(
         loaded.cnn.state_dict().items(), model.cnn.state_dict().items(), strict=True
     ):
         assert ka == kb and torch.equal(va, vb)
+
+
+def test_an_evaluating_callback_does_not_change_the_training(stage1, views, surfaces):
+    # The callback evaluates in eval mode; BatchNorm must go on training in train mode after it
+    # (running statistics updated, batch statistics used), so the model is the one trained
+    # without a callback.
+    config = dataclasses.replace(TINY, steps=6)
+    plain = fit_stage2(stage1, views, config, seed=2, progress=False, surfaces=surfaces)
+
+    def evaluate(step, model):
+        cnn_outputs(model, views.images[:2])
+
+    watched = fit_stage2(
+        stage1,
+        views,
+        config,
+        seed=2,
+        progress=False,
+        surfaces=surfaces,
+        callback=evaluate,
+        callback_every=1,
+    )
+    assert any(isinstance(m, torch.nn.BatchNorm2d) for m in watched.cnn.modules())
+    for (ka, va), (kb, vb) in zip(
+        plain.cnn.state_dict().items(), watched.cnn.state_dict().items(), strict=True
+    ):
+        assert ka == kb and torch.equal(va, vb)
+
+
+def test_cnn_outputs_restore_the_training_mode(trained, views):
+    model = copy.deepcopy(trained[0])
+    model.cnn.train()
+    cnn_outputs(model, views.images[:2])
+    assert model.cnn.training
+
+
+def test_a_checkpoint_from_before_the_norm_option_loads_as_groupnorm(tmp_path, stage1, views):
+    config = dataclasses.replace(TINY, steps=2, unet_norm="group")
+    model = fit_stage2(stage1, views, config, seed=0, progress=False)
+    save_stage2(model, tmp_path / "stage2.pt", tmp_path / "stage1.pt")
+    payload = load_checkpoint(tmp_path / "stage2.pt")
+    del payload["cnn_config"]["norm"], payload["config"]["unet_norm"]
+    save_checkpoint(tmp_path / "old.pt", payload)
+    loaded = load_stage2(tmp_path / "old.pt")
+    assert loaded.config.unet_norm == "group" and loaded.cnn.norm == "group"
+    images = torch.rand(2, 3, 24, 24)
+    torch.testing.assert_close(loaded.cnn(images)[0], model.cnn(images)[0], rtol=0, atol=0)
+
+
+def test_unet_norm_is_checked():
+    with pytest.raises(ValueError, match="unet_norm"):
+        Stage2Config(unet_norm="layer")

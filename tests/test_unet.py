@@ -14,14 +14,35 @@ def test_output_has_the_input_resolution_for_any_size(size, stem_stride):
     assert mask_logits.shape == (2, *size)
 
 
-def test_batch_items_are_independent():
-    # GroupNorm normalises per image: an image's output does not depend on its batch mates.
+@pytest.mark.parametrize("norm, mode", [("group", "train"), ("group", "eval"), ("batch", "eval")])
+def test_batch_items_are_independent(norm, mode):
+    # GroupNorm normalises per image; BatchNorm in eval mode with its running statistics: an
+    # image's output does not depend on its batch mates.
     torch.manual_seed(0)
-    net = UNet(feature_dim=3, widths=(4, 8))
+    net = UNet(feature_dim=3, widths=(4, 8), norm=norm)
+    net.train()
+    net(torch.rand(4, 3, 20, 20))  # BatchNorm's running statistics move off their start
+    net.train(mode == "train")
     images = torch.rand(3, 3, 20, 20)
     alone, _ = net(images[:1])
     together, _ = net(images)
     torch.testing.assert_close(alone, together[:1], atol=1e-5, rtol=1e-4)
+
+
+def test_batchnorm_trains_on_batch_statistics_and_evaluates_on_running_ones():
+    torch.manual_seed(0)
+    net = UNet(feature_dim=3, widths=(4, 8), norm="batch")
+    norms = [m for m in net.modules() if isinstance(m, torch.nn.BatchNorm2d)]
+    # Three blocks (two encoder levels, one decoder level), two norms each.
+    assert len(norms) == 6 and not any(isinstance(m, torch.nn.GroupNorm) for m in net.modules())
+    images = torch.rand(3, 3, 20, 20)
+    net(images)
+    assert all(m.num_batches_tracked.item() == 1 for m in norms)
+    # A pair's batch statistics differ from the trio's: in train mode the output depends on them.
+    assert not torch.allclose(net(images[:2])[0], net(images)[0][:2])
+    assert UNet(3, (4, 8), norm="batch").config()["norm"] == "batch"
+    with pytest.raises(ValueError, match="norm"):
+        UNet(3, (4, 8), norm="instance")
 
 
 def test_a_strided_stem_runs_the_levels_at_half_resolution():
@@ -65,3 +86,19 @@ def test_bfloat16_runs_as_float32_where_the_cpu_lacks_it(monkeypatch):
     assert runnable_dtype("bfloat16") == "bfloat16" and runnable_dtype("float32") == "float32"
     with pytest.raises(ValueError, match="compute_dtype"):
         runnable_dtype("float16")
+
+
+def test_batchnorm_running_statistics_start_at_the_first_batch():
+    torch.manual_seed(0)
+    norm = unet.FirstBatchNorm2d(3)
+    first, second = torch.rand(4, 3, 5, 5) * 3 + 2, torch.rand(4, 3, 5, 5)
+    norm(first)
+    # Written out: the first batch's per-channel mean and unbiased variance, not 0.1 of them.
+    torch.testing.assert_close(norm.running_mean, first.mean(dim=(0, 2, 3)))
+    torch.testing.assert_close(norm.running_var, first.var(dim=(0, 2, 3), unbiased=True))
+    norm(second)  # then the usual exponential average with momentum 0.1
+    torch.testing.assert_close(
+        norm.running_mean, 0.9 * first.mean(dim=(0, 2, 3)) + 0.1 * second.mean(dim=(0, 2, 3))
+    )
+    assert norm.momentum == 0.1
+    assert set(norm.state_dict()) == set(torch.nn.BatchNorm2d(3).state_dict())
