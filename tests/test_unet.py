@@ -54,9 +54,10 @@ def test_a_strided_stem_runs_the_levels_at_half_resolution():
     assert UNet(3, (4, 8), stem_stride=2).config()["stem_stride"] == 2
 
 
-def test_bfloat16_compute_gives_float32_outputs_close_to_the_float32_network():
+@pytest.mark.parametrize("norm", ["group", "batch"])
+def test_bfloat16_compute_gives_float32_outputs_close_to_the_float32_network(norm):
     torch.manual_seed(0)
-    exact = UNet(feature_dim=12, widths=(8, 8, 16), stem_stride=2)
+    exact = UNet(feature_dim=12, widths=(8, 8, 16), stem_stride=2, norm=norm)
     fast = UNet(**{**exact.config(), "compute_dtype": "bfloat16"})
     fast.load_state_dict(exact.state_dict())
     images = torch.rand(2, 3, 32, 32)
