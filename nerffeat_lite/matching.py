@@ -41,11 +41,12 @@ def best_matches(
         raise ValueError("keys_t holds no keys (N = 0)")
     if block_rows < 1:
         raise ValueError(f"block_rows must be >= 1, got {block_rows}")
+    queries, keys_t = queries.float(), keys_t.float()  # no copies when already float32
     count = queries.shape[0]
     index = np.empty(count, dtype=np.int64)
     scores = np.empty(count, dtype=np.float32)
     for start in range(0, count, block_rows):
-        similarity = (queries[start : start + block_rows].float() @ keys_t.float()).numpy()
+        similarity = (queries[start : start + block_rows] @ keys_t).numpy()
         best = similarity.argmax(axis=1)  # numpy's argmax: ~5x torch's on these shapes
         index[start : start + len(best)] = best
         scores[start : start + len(best)] = similarity[np.arange(len(best)), best]
