@@ -4,7 +4,7 @@ NeRF-Feat trains in two stages: first the NeRF's density and colour, then, with 
 frozen, the feature field and the U-Net. The paper justifies this by training everything at once
 (LineMOD ADD 99.1 two stages vs 82.1 one stage): "feature learning gets intertwined with geometry
 learning". Here every step adds the stage-1 loss (colour + silhouette on a ray batch) to the
-stage-2 loss (InfoNCE + mask BCE); the positives' surface points are the expected termination
+stage-2 loss (InfoNCE + the mask loss); the positives' surface points are the expected termination
 points of the **current** density, so the contrastive loss also moves the geometry. The negatives'
 surface points come from the current density too, without gradient (as the pool of all training
 views in stage 2). The grid is upsampled at the same fraction of training as in stage 1.
@@ -19,11 +19,11 @@ from __future__ import annotations
 import dataclasses
 
 import torch
-import torch.nn.functional as F
 
 from nerffeat_lite.bounds import estimate_bounds
 from nerffeat_lite.cameras import camera_rays
 from nerffeat_lite.infonce import info_nce
+from nerffeat_lite.mask_loss import mask_loss
 from nerffeat_lite.prefetch import batch_stream
 from nerffeat_lite.sampling import ray_box_intersection, stratified_samples
 from nerffeat_lite.stage1 import (
@@ -146,9 +146,9 @@ def fit_one_stage(
         )
         weights = batch.augmented.visible.float() * hit.reshape(shape).float()
         contrastive = info_nce(queries, keys, negatives, weights=weights)
-        mask_loss = F.binary_cross_entropy_with_logits(mask_logits, batch.augmented.masks.float())
-        loss = geometry + contrastive + stage2_config.mask_weight * mask_loss
-        return {"loss": loss, "geometry": geometry, "contrastive": contrastive, "mask": mask_loss}
+        mask = mask_loss(mask_logits, batch.augmented.masks, stage2_config.mask_dice)
+        loss = geometry + contrastive + stage2_config.mask_weight * mask
+        return {"loss": loss, "geometry": geometry, "contrastive": contrastive, "mask": mask}
 
     # A joint step costs a geometry and a feature step (and renders the positives' surface): the
     # run's safety cap is the two stages' caps together, so that it is not what ends the run.

@@ -10,7 +10,8 @@ Here the baseline shares everything else with stage 2: the frozen stage-1 geomet
 points (`nerffeat_lite.surface`), the U-Net (3 output channels + the mask logit), the batches and
 augmentations (`nerffeat_lite.stage2.TrainingBatches`), the schedule, and the inference pipeline
 (mask, crop, PnP-RANSAC; `nerffeat_lite.inference`). Loss: smooth L1 between the predicted and
-the NeRF surface coordinates (normalised frame) at the visible sampled pixels, plus the mask BCE.
+the NeRF surface coordinates (normalised frame) at the visible sampled pixels, plus the mask loss
+(BCE and Dice, `nerffeat_lite.mask_loss`).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import torch
 import torch.nn.functional as F
 
 from nerffeat_lite.inference import InferenceConfig, PoseEstimator, object_points
+from nerffeat_lite.mask_loss import mask_loss
 from nerffeat_lite.prefetch import batch_stream
 from nerffeat_lite.stage1 import Stage1Model
 from nerffeat_lite.stage2 import Stage2Config, TrainingBatches, cnn_outputs_at, train_steps
@@ -100,9 +102,9 @@ def fit_regression(
         per_pixel = F.smooth_l1_loss(predicted, points, beta=SMOOTH_L1_BETA, reduction="none")
         weights = augmented.visible.float()
         regression = (per_pixel.sum(-1) * weights).sum() / weights.sum().clamp_min(1.0)
-        mask_loss = F.binary_cross_entropy_with_logits(mask_logits, augmented.masks.float())
-        loss = regression + config.mask_weight * mask_loss
-        return {"loss": loss, "coordinates": regression, "mask": mask_loss}
+        mask = mask_loss(mask_logits, augmented.masks, config.mask_dice)
+        loss = regression + config.mask_weight * mask
+        return {"loss": loss, "coordinates": regression, "mask": mask}
 
     def on_step(step: int) -> None:
         callback(step, model)

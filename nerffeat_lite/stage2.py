@@ -6,7 +6,8 @@ looks up the surface point behind each (cached from the frozen stage-1 density, 
 (`nerffeat_lite.augment`), so a pixel's CNN feature is read where its content went. The loss
 pulls each CNN feature ``F_i`` towards the SIREN feature ``G_i`` of its surface point and away
 from the features ``Z_j`` of surface points drawn from all training views (`info_nce`), plus a
-BCE term that trains the U-Net's mask head on the augmented visible mask.
+BCE and soft Dice term that trains the U-Net's mask head on the augmented visible mask
+(`nerffeat_lite.mask_loss`).
 
 Learning rates warm up linearly and then decay exponentially; the CNN and the feature field have
 separate rates (the paper: 3e-4 and 3e-5 over 60k steps; a short CPU run needs larger ones).
@@ -26,6 +27,7 @@ from tqdm.auto import tqdm
 from nerffeat_lite.augment import AugmentConfig, AugmentedBatch, Augmenter, background_bank
 from nerffeat_lite.fields.siren import SirenField
 from nerffeat_lite.infonce import info_nce
+from nerffeat_lite.mask_loss import mask_loss
 from nerffeat_lite.prefetch import batch_stream
 from nerffeat_lite.stage1 import Stage1Model
 from nerffeat_lite.surface import SurfaceMaps, surface_maps
@@ -100,7 +102,15 @@ class Stage2Config:
             measured best on the gadget (`benchmarks/stage2.py --set lr_final_factor=...`, 2000
             steps, one run each): held-out accuracy 0.52 / 0.61 / 0.54 / 0.57 and IoU 0.71 /
             0.73 / 0.73 / 0.73 at 0.1 / 0.3 / 0.5 / 1.0 (doubling ``lr_cnn`` instead: 0.50).
-        mask_weight: weight of the mask BCE.
+        mask_weight: weight of the mask loss (`nerffeat_lite.mask_loss.mask_loss`).
+        mask_dice: weight of the soft Dice term in the mask loss, beside its BCE. On the gadget
+            (`benchmarks/stage2.py --set ...`, 1600 steps, one run each) held-out accuracy / IoU
+            were 0.829 / 0.849 with BCE alone, 0.817 / 0.889 with Dice 1 and 0.759 / 0.912 with
+            Dice 3; ``mask_weight`` 4 instead gave 0.744 / 0.918: the mask head shares the U-Net's
+            finest channels with the features, and what it gains they lose. Also tried, with BCE
+            alone: a full-resolution refiner of the mask logit seeing the image (three 3x3
+            convolutions, 16 channels) 0.830 / 0.854; with Dice 1, a mask branch of its own
+            (3x3 convolution, 16 channels, ReLU, 1x1) 0.788 / 0.880.
         key_noise: std of Gaussian noise added to the NeRF features in training (SurfEmb, the
             paper's code: 1e-3).
         surface_samples: samples per ray when the surface points are computed.
@@ -127,6 +137,7 @@ class Stage2Config:
     warmup_steps: int = 50
     lr_final_factor: float = 0.3
     mask_weight: float = 1.0
+    mask_dice: float = 1.0
     key_noise: float = 1e-3
     surface_samples: int = 64
     backgrounds: int = 64
@@ -148,6 +159,10 @@ class Stage2Config:
             )
         if self.unet_norm not in NORMS:
             raise ValueError(f"unet_norm must be one of {NORMS}, got {self.unet_norm!r}")
+        if self.mask_weight < 0 or self.mask_dice < 0:
+            raise ValueError(
+                f"mask_weight and mask_dice must be >= 0, got {self.mask_weight}, {self.mask_dice}"
+            )
         if self.max_seconds <= 0 or self.warmup_steps < 0:
             raise ValueError("max_seconds must be positive and warmup_steps non-negative")
         if isinstance(self.augment, dict):  # rebuilt from a checkpoint
@@ -479,9 +494,9 @@ def fit_stage2(
         keys = keys + config.key_noise * torch.randn_like(keys)
         negatives = model.feature_field(batches.negative_points(config.negatives))
         contrastive = info_nce(queries, keys, negatives, weights=augmented.visible.float())
-        mask_loss = F.binary_cross_entropy_with_logits(mask_logits, augmented.masks.float())
-        loss = contrastive + config.mask_weight * mask_loss
-        return {"loss": loss, "contrastive": contrastive, "mask": mask_loss}
+        mask = mask_loss(mask_logits, augmented.masks, config.mask_dice)
+        loss = contrastive + config.mask_weight * mask
+        return {"loss": loss, "contrastive": contrastive, "mask": mask}
 
     def on_step(step: int) -> None:
         callback(step, model)
