@@ -43,6 +43,7 @@ from nerffeat_lite.silhouette_depth import best_distance_scale, distance_factors
 from nerffeat_lite.stage1 import UNIT_BOX, Stage1Model
 from nerffeat_lite.stage2 import Stage2Model
 from nerffeat_lite.stage2_eval import FeatureCloud
+from nerffeat_lite.surface import SURFACE_QUANTILE
 
 __all__ = [
     "InferenceConfig",
@@ -415,7 +416,8 @@ class PoseEstimator:
     @torch.no_grad()
     def _render(self, pose: np.ndarray, crop: SquareCrop, K_crop: np.ndarray) -> RenderedImage:
         """The NeRF rendered over the ``crop`` (intrinsics ``K_crop``) with the object at the
-        ``(4, 4)`` object-to-camera ``pose`` (mm); depth in normalised units."""
+        ``(4, 4)`` object-to-camera ``pose`` (mm); depth in normalised units, at the surface
+        point's weight fraction (`nerffeat_lite.surface.SURFACE_QUANTILE`), as the cloud's."""
         stage1 = self.model.stage1
         anchor_to_camera = torch.as_tensor(pose) @ invert_pose(stage1.anchor[None].double())[0]
         normalised = torch.as_tensor(stage1.bounds.normalise_pose(anchor_to_camera[None].numpy()))
@@ -427,6 +429,7 @@ class PoseEstimator:
             crop.size,
             *UNIT_BOX,
             n_samples=self.config.depth_samples,
+            depth_quantile=SURFACE_QUANTILE,
         )
 
     def silhouette_corrected(

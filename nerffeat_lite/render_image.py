@@ -9,7 +9,7 @@ import torch
 from nerffeat_lite.cameras import camera_rays, pixel_grid
 from nerffeat_lite.fields.base import RadianceField
 from nerffeat_lite.sampling import ray_box_intersection, stratified_samples
-from nerffeat_lite.volume_rendering import render_rays
+from nerffeat_lite.volume_rendering import quantile_depth, render_rays
 
 __all__ = ["RenderedImage", "render_image"]
 
@@ -21,7 +21,8 @@ class RenderedImage:
     Attributes:
         colour: ``(H, W, 3)`` RGB.
         silhouette: ``(H, W)`` in [0, 1].
-        depth: ``(H, W)`` expected camera depth (0 where empty), in the field's length unit.
+        depth: ``(H, W)`` camera depth (0 where empty), in the field's length unit: the expected
+            depth, or a depth quantile (`render_image`'s ``depth_quantile``).
         feature: ``(H, W, F)`` or None.
     """
 
@@ -43,6 +44,7 @@ def render_image(
     n_samples: int = 64,
     background: torch.Tensor | None = None,
     samples_per_chunk: int = 1 << 18,
+    depth_quantile: float | None = None,
 ) -> RenderedImage:
     """Render colour, silhouette, depth and feature images without gradients.
 
@@ -61,10 +63,14 @@ def render_image(
         background: optional ``(3,)`` colour behind the field.
         samples_per_chunk: field evaluations at once; bounds memory (rays per chunk =
             ``samples_per_chunk // n_samples``).
+        depth_quantile: None for the expected depth, or the depth where the weights accumulate
+            this fraction of the silhouette (`nerffeat_lite.volume_rendering.quantile_depth`).
 
     Returns:
         `RenderedImage`.
     """
+    if depth_quantile is not None and not 0.0 < depth_quantile < 1.0:
+        raise ValueError(f"depth_quantile must lie in (0, 1), got {depth_quantile}")
     pixels = pixel_grid(height, width, device=K.device, dtype=K.dtype)
     origins, directions = camera_rays(K[None], world_to_camera[None], pixels[None])
     origins, directions = origins[0], directions[0]
@@ -84,7 +90,11 @@ def render_image(
         out = render_rays(field, origins[index], directions[index], samples, background)
         colour[index] = out.colour
         silhouette[index] = out.silhouette
-        depth[index] = out.depth
+        depth[index] = (
+            out.depth
+            if depth_quantile is None
+            else quantile_depth(out.weights, out.samples, out.silhouette, depth_quantile)
+        )
         if out.feature is not None:
             if feature is None:
                 feature = torch.zeros(count, out.feature.shape[-1], dtype=K.dtype, device=K.device)

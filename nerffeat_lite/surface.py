@@ -1,13 +1,20 @@
 """Surface points behind pixels, from the frozen stage-1 density: what stage 2 attaches features to.
 
-For a pixel of a training view, the surface point is where its ray terminates in expectation,
-``x = o + D d`` with the rendered expected depth ``D = sum_i w_i s_i / S`` (z-normalised rays, so
-``D`` is the camera depth). The density of a fitted stage-1 field is sharp (the blend weights of a
-ray concentrate in one or two samples at the surface), so this equals the maximum-weight sample
-up to a fraction of the sample spacing, without its quantisation. The geometry is frozen in
-stage 2, so the points are computed once per view and cached; the feature field is then evaluated
-directly at them (one evaluation per pixel instead of several along the ray, as the paper's
-code does).
+For a pixel of a training view, the surface point is ``x = o + D_q d`` with ``D_q`` the depth
+where the ray's blend weights have accumulated the fraction ``q`` of its silhouette
+(`nerffeat_lite.volume_rendering.quantile_depth`; z-normalised rays, so ``D_q`` is the camera
+depth). A fitted stage-1 density rises over a few millimetres, not at once, so the weights spread
+over that ramp and the expected depth ``sum_i w_i s_i / S`` lies behind the surface: on the
+data_synth objects (full profile, 60 training views, 256 samples, the points thinned to the
+cloud, signed distance to the true mesh along its normal, + outside) its points lie at a median
+-0.94 / -2.51 / -1.26 mm (gadget / brick / ring; diameters 109 / 144 / 117 mm), the median
+termination's (``q = 0.5``) at -0.64 / -1.85 / -1.05 mm, ``q = 0.2``'s at +0.10 / -0.08 /
++0.04 mm, with half of the points within 0.55 / 0.77 / 0.80 mm of the surface against 1.46 /
+2.51 / 1.74 for the expected depth. A cloud that lies inside the object shrinks its projection,
+and PnP moves the object towards the camera to make up for it. The geometry is frozen in stage 2,
+so the points are computed once per view and cached; the feature field is then evaluated
+directly at them (one evaluation per pixel instead of several along the ray, as the paper's code
+does).
 """
 
 from __future__ import annotations
@@ -21,7 +28,9 @@ from nerffeat_lite.render_image import render_image
 from nerffeat_lite.stage1 import UNIT_BOX, Stage1Model
 from nerffeat_lite.views import PosedViews
 
-__all__ = ["SurfaceMaps", "surface_maps", "thin_points"]
+__all__ = ["SURFACE_QUANTILE", "SurfaceMaps", "surface_maps", "thin_points"]
+
+SURFACE_QUANTILE = 0.2  # the weight fraction at the surface (see the module docstring)
 
 
 @dataclass
@@ -43,13 +52,19 @@ class SurfaceMaps:
 
 
 @torch.no_grad()
-def surface_maps(model: Stage1Model, views: PosedViews, n_samples: int = 64) -> SurfaceMaps:
-    """The expected-termination surface point of every masked pixel of every view.
+def surface_maps(
+    model: Stage1Model,
+    views: PosedViews,
+    n_samples: int = 64,
+    quantile: float = SURFACE_QUANTILE,
+) -> SurfaceMaps:
+    """The surface point of every masked pixel of every view (see the module docstring).
 
     Args:
         model: fitted stage-1 model (its frame is the one the points are expressed in).
         views: views with poses relative to the model's anchor.
         n_samples: samples per ray.
+        quantile: the fraction of the ray's weight in front of its surface point, in (0, 1).
 
     Returns:
         `SurfaceMaps`.
@@ -59,7 +74,16 @@ def surface_maps(model: Stage1Model, views: PosedViews, n_samples: int = 64) -> 
     pixels = pixel_grid(size, size, dtype=torch.float32)
     points, valid = [], []
     for K, pose, mask in zip(views.K.float(), poses, views.masks, strict=True):
-        render = render_image(model.renderable, K, pose, size, size, *UNIT_BOX, n_samples=n_samples)
+        render = render_image(
+            model.renderable,
+            K,
+            pose,
+            size,
+            size,
+            *UNIT_BOX,
+            n_samples=n_samples,
+            depth_quantile=quantile,
+        )
         origins, directions = camera_rays(K[None], pose[None], pixels[None])
         depth = render.depth.reshape(-1, 1)
         points.append((origins[0] + depth * directions[0]).reshape(size, size, 3))

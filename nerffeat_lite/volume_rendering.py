@@ -8,7 +8,8 @@ For samples ``i = 1..S`` along a ray with density ``sigma_i`` over intervals of 
 * blend weight: ``w_i = T_i alpha_i``
 * colour ``C = sum_i w_i c_i``, feature ``G = sum_i w_i f_i``,
   silhouette ``S = 1 - exp(-sum_i tau_i) = sum_i w_i`` (1 - final transmittance),
-  expected depth ``D = sum_i w_i s_i / S``.
+  expected depth ``D = sum_i w_i s_i / S``; the depth quantile ``D_q`` is where the normalised
+  accumulated weight ``sum_{i<=k} w_i / S`` reaches ``q`` (`quantile_depth`).
 
 (The paper prints ``exp(-sum(-d_j))`` and ``1 - exp(sum d_i)``; the signs there are typos.)
 """
@@ -22,7 +23,7 @@ import torch
 from nerffeat_lite.fields.base import RadianceField
 from nerffeat_lite.sampling import RaySamples
 
-__all__ = ["RenderedRays", "compositing_weights", "render_rays"]
+__all__ = ["RenderedRays", "compositing_weights", "quantile_depth", "render_rays"]
 
 _EMPTY = 1e-10  # silhouette below which a ray counts as empty (its depth is reported as 0)
 
@@ -124,3 +125,42 @@ def render_rays(
     depth = (weights * samples.points).sum(dim=-1) / silhouette.clamp_min(_EMPTY)
     depth = torch.where(silhouette > _EMPTY, depth, torch.zeros_like(depth))
     return RenderedRays(colour, feature, silhouette, depth, weights, samples)
+
+
+def quantile_depth(
+    weights: torch.Tensor, samples: RaySamples, silhouette: torch.Tensor, quantile: float
+) -> torch.Tensor:
+    """Where along each ray the blend weights, normalised by the silhouette, accumulate
+    ``quantile``: inside the interval where the running sum passes it, linearly (the interval's
+    weight spread evenly over it).
+
+    For a constant density ``sigma`` from ``t0`` on (and an opaque ray) this is
+    ``t0 - ln(1 - q) / sigma``; ``q = 0.5`` is the median termination, which the expected depth
+    equals only for a symmetric weight distribution.
+
+    Args:
+        weights: ``(N, S)`` blend weights (`compositing_weights`).
+        samples: the ``(N, S)`` intervals they belong to.
+        silhouette: ``(N,)`` their sums.
+        quantile: in (0, 1).
+
+    Returns:
+        ``(N,)`` depths in ray-parameter units; 0 where the ray is empty.
+    """
+    if not 0.0 < quantile < 1.0:
+        raise ValueError(f"quantile must lie in (0, 1), got {quantile}")
+    if weights.ndim != 2 or weights.shape != samples.starts.shape:
+        raise ValueError(
+            f"weights {tuple(weights.shape)} must be (N, S) like the samples "
+            f"{tuple(samples.starts.shape)}"
+        )
+    cumulative = torch.cumsum(weights, dim=-1) / silhouette.clamp_min(_EMPTY)[:, None]
+    target = cumulative.new_full((weights.shape[0], 1), quantile)
+    index = torch.searchsorted(cumulative.contiguous(), target).clamp(max=weights.shape[-1] - 1)
+    before = torch.where(
+        index > 0, cumulative.gather(-1, (index - 1).clamp_min(0)), torch.zeros_like(target)
+    )
+    step = cumulative.gather(-1, index) - before
+    fraction = ((target - before) / step.clamp_min(_EMPTY)).clamp(0.0, 1.0)
+    depth = (samples.starts.gather(-1, index) + fraction * samples.lengths.gather(-1, index))[:, 0]
+    return torch.where(silhouette > _EMPTY, depth, torch.zeros_like(depth))

@@ -6,8 +6,8 @@ import torch
 from nerffeat_lite.cameras import camera_rays
 from nerffeat_lite.fields import ConstantBox, SoftSphere
 from nerffeat_lite.render_image import render_image
-from nerffeat_lite.sampling import ray_box_intersection, stratified_samples
-from nerffeat_lite.volume_rendering import compositing_weights, render_rays
+from nerffeat_lite.sampling import RaySamples, ray_box_intersection, stratified_samples
+from nerffeat_lite.volume_rendering import compositing_weights, quantile_depth, render_rays
 
 SIGMA, HALF = 1.7, 0.5  # slab density and half-thickness
 
@@ -47,6 +47,33 @@ def test_slab_expected_depth_matches_closed_form():
     e = torch.exp(-SIGMA * length)
     world = 1 / SIGMA - length * e / (1 - e)
     torch.testing.assert_close(out.depth, near + world / norms, rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("quantile", [0.2, 0.5, 0.9])
+def test_slab_depth_quantile_matches_closed_form(quantile):
+    field, origins, directions, samples, near, length = slab_rays(4096, jitter=False)
+    out = render_rays(field, origins, directions, samples)
+    norms = directions.norm(dim=-1)
+    # (1 - exp(-sigma u)) / (1 - exp(-sigma L)) = q at world length u into the slab.
+    world = -torch.log(1 - quantile * (1 - torch.exp(-SIGMA * length))) / SIGMA
+    depth = quantile_depth(out.weights, out.samples, out.silhouette, quantile)
+    torch.testing.assert_close(depth, near + world / norms, rtol=0, atol=1e-5)
+
+
+def test_depth_quantile_interpolates_within_the_interval_it_falls_in():
+    # Two unit intervals [1, 2] and [2, 3] with weights 0.1 and 0.3 (silhouette 0.4, so 25 % and
+    # 75 % once normalised), then an empty ray.
+    starts = torch.tensor([[1.0, 2.0], [1.0, 2.0]])
+    samples = RaySamples(starts=starts, ends=starts + 1.0, points=starts + 0.5)
+    weights = torch.tensor([[0.1, 0.3], [0.0, 0.0]])
+    silhouette = weights.sum(-1)
+    for quantile, expected in [(0.125, 1.5), (0.25, 2.0), (0.5, 2 + 1 / 3), (0.875, 2.5 + 1 / 3)]:
+        depth = quantile_depth(weights, samples, silhouette, quantile)
+        torch.testing.assert_close(depth, torch.tensor([expected, 0.0]))
+    with pytest.raises(ValueError, match="quantile"):
+        quantile_depth(weights, samples, silhouette, 1.0)
+    with pytest.raises(ValueError, match="weights"):
+        quantile_depth(weights[:, :1], samples, silhouette, 0.5)
 
 
 def test_colour_and_feature_are_weight_blends():
@@ -92,6 +119,24 @@ def test_render_image_sphere_silhouette_matches_projected_disc():
     centre = image.depth[size // 2, size // 2].item()
     assert centre == pytest.approx(3.0 - 0.6, abs=2.0 / 128)  # one sampling bin
     assert image.feature.shape == (size, size, 3)
+
+
+def test_render_image_depth_quantile_is_that_of_its_rays():
+    K = torch.tensor([[20.0, 0, 3.5], [0, 20.0, 3.5], [0, 0, 1]], dtype=torch.float64)
+    pose = torch.eye(4, dtype=torch.float64)
+    pose[2, 3] = 3.0
+    sphere, box = SoftSphere(radius=0.6, softness=0.05), ([-1.0] * 3, [1.0] * 3)
+    image = render_image(sphere, K, pose, 8, 8, *box, n_samples=64, depth_quantile=0.3)
+    # The same rays rendered by hand: pixel (u, v) = (3, 5).
+    origins, directions = camera_rays(K[None], pose[None], torch.tensor([[[3.0, 5.0]]]).double())
+    near, far, _ = ray_box_intersection(origins[0], directions[0], *map(torch.tensor, box))
+    samples = stratified_samples(near, far, 64, jitter=False)
+    out = render_rays(sphere, origins[0], directions[0], samples)
+    expected = quantile_depth(out.weights, out.samples, out.silhouette, 0.3)
+    torch.testing.assert_close(image.depth[5, 3], expected[0])
+    assert image.depth[5, 3] < out.depth[0]  # a soft surface: its 30 % point is in front
+    with pytest.raises(ValueError, match="depth_quantile"):
+        render_image(sphere, K, pose, 8, 8, *box, depth_quantile=0.0)
 
 
 def test_rays_missing_the_box_render_background_and_zero_silhouette():
