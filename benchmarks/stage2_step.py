@@ -2,7 +2,7 @@
 
 Usage: .venv/bin/python benchmarks/stage2_step.py [--object gadget] [--steps 25] [--rounds 4]
 
-One full-profile training step (U-Net, feature field, InfoNCE + mask BCE, backward, Adam) on
+One full-profile training step (U-Net, feature field, InfoNCE + mask loss, backward, Adam) on
 batches made beforehand (the augmentation is left out, as the batch worker makes it), in one
 torch thread, two ways:
 
@@ -19,12 +19,12 @@ import argparse
 import time
 
 import torch
-import torch.nn.functional as F
 
 from data_synth import make_object
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
 from nerffeat_lite.infonce import info_nce
+from nerffeat_lite.mask_loss import mask_loss
 from nerffeat_lite.stage1_artifacts import stage1_model
 from nerffeat_lite.stage2 import (
     TrainingBatches,
@@ -71,7 +71,9 @@ def main() -> None:
         keys = model.feature_field(batch.points)
         negatives = model.feature_field(batches.negative_points(settings.negatives))
         loss = info_nce(queries, keys, negatives, weights=augmented.visible.float())
-        loss = loss + F.binary_cross_entropy_with_logits(mask_logits, augmented.masks.float())
+        loss = loss + settings.mask_weight * mask_loss(
+            mask_logits, augmented.masks, settings.mask_dice
+        )
         optimizers[name].zero_grad(set_to_none=True)
         loss.backward()
         optimizers[name].step()
