@@ -7,7 +7,7 @@ depth). A fitted stage-1 density rises over a few millimetres, not at once, so t
 over that ramp and the expected depth ``sum_i w_i s_i / S`` lies behind the surface: on the
 data_synth objects (full profile, 60 training views, 256 samples, the points thinned to the
 cloud, signed distance to the true mesh along its normal, + outside) its points lie at a median
--0.94 / -2.51 / -1.26 mm (gadget / brick / ring; diameters 109 / 144 / 117 mm), the median
+-0.94 / -2.51 / -1.26 mm (gadget / brick / ring; diameters 109 / 115 / 114 mm), the median
 termination's (``q = 0.5``) at -0.64 / -1.85 / -1.05 mm, ``q = 0.2``'s at +0.10 / -0.08 /
 +0.04 mm, with half of the points within 0.55 / 0.77 / 0.80 mm of the surface against 1.46 /
 2.51 / 1.74 for the expected depth. A cloud that lies inside the object shrinks its projection,
