@@ -58,8 +58,9 @@ class Stage2Config:
         steps: optimisation steps (the schedules follow them, so runs are reproducible). With
             BatchNorm (``unet_norm``), `benchmarks/stage2.py --steps N` on the gadget: 1700
             steps reached accuracy / IoU 0.844 / 0.857 in 178.1 s of training, 2000 steps
-            0.871 / 0.861 (in 229.6 s on a busier machine); 1600 keep stage 2 within its
-            3-minute target on 2 AMD EPYC cores with the accuracy target met.
+            0.871 / 0.861 (in 229.6 s on a busier machine). 1600 steps meet the accuracy
+            target and took 123-191 s of training on 2 shared AMD EPYC cores (within the
+            3-minute target except in the machine's slow phases).
         max_seconds: generous safety cap on wall time (training stops early past it).
         batch_images: training views per step (the paper: 16 images of the same object; 8 here
             buys twice the steps in the same CPU time).
