@@ -17,10 +17,14 @@
    ``K'``. The cloud is stored in the dataset's object frame (normalised frame -> anchor camera
    frame by the bounds -> object frame by the anchor's label, ``x_obj = T_0^-1 x_anchor``), so PnP
    returns the object-to-camera pose directly: the anchor transfer is folded into the cloud.
-5. **Silhouette distance**, optional (``silhouette_range`` > 0; an addition to the paper): the
+5. **Re-matching** (``rematch_pool`` > 0; an addition to the paper, `nerffeat_lite.rematch`): each
+   kept pixel (at most ``rematch_pixels``) re-chooses, among its ``rematch_pool`` best cloud
+   matches, the point nearest its reprojection under the PnP pose, and the pose is refined on the
+   pixels whose choice agrees (Levenberg-Marquardt, shrinking thresholds).
+6. **Silhouette distance**, optional (``silhouette_range`` > 0; an addition to the paper): the
    NeRF's silhouette is rendered at the PnP pose and the object moved along its viewing ray to
    where that silhouette fits the crop's mask best (`nerffeat_lite.silhouette_depth`).
-6. **RGB-D** (the paper's Ours(D)), optional: render the NeRF's depth at the estimated pose and
+7. **RGB-D** (the paper's Ours(D)), optional: render the NeRF's depth at the estimated pose and
    shift the translation along the camera's z axis by the median difference to the sensor depth.
 """
 
@@ -38,6 +42,7 @@ from nerffeat_lite.cameras import invert_pose
 from nerffeat_lite.crops import SquareCrop, crop_image, crop_mask, square_crop_around_mask
 from nerffeat_lite.matching import best_matches
 from nerffeat_lite.pnp import PnPConfig, PnPResult, solve_pnp
+from nerffeat_lite.rematch import rematch_pose
 from nerffeat_lite.render_image import RenderedImage, render_image
 from nerffeat_lite.silhouette_depth import best_distance_scale, distance_factors
 from nerffeat_lite.stage1 import UNIT_BOX, Stage1Model
@@ -75,6 +80,17 @@ class InferenceConfig:
             paper's naive PnP; see the module docstring).
         candidate_separation: least distance between a pixel's candidates, as a fraction of
             the feature cloud's bounding-box diagonal (so the k are not one point's neighbours).
+        rematch_pool: best cloud matches per pixel that the re-matching after PnP chooses among
+            (`nerffeat_lite.rematch`); 0 turns it off (the paper's pipeline). On the gadget
+            (notebook 04's model, `benchmarks/inference_variants.py`, 40 clean / 20 occluded
+            views) ADD went 0.75 / 0.45 -> 0.93 / 0.40 with the mask head's masks and
+            0.80 / 0.35 -> 0.93 / 0.50 with the dataset's, for 4.5-6.5 ms per image; a pool of
+            8 gave 0.90 / 0.35 (mask head), and 32 with looser first rounds (8, 5, 3, 3 px)
+            0.85 / 0.35: pixels far from the pose let wrong matches pull the least squares.
+            Paying for it with one mask refinement fewer lost occluded views (0.40 -> 0.20).
+        rematch_pixels: most kept pixels re-matched (evenly subsampled): the pool's top-k search
+            is the step's cost.
+        rematch_thresholds_px: the re-matching rounds' inlier thresholds, pixels.
         silhouette_range: largest relative change of the object's distance that the
             silhouette correction (`nerffeat_lite.silhouette_depth`) may make to a PnP pose, in
             steps of about 1 %; 0 (the default) turns it off, as the paper's RGB pipeline. It
@@ -96,6 +112,9 @@ class InferenceConfig:
     mask_scale: float = 1.0
     candidates: int = 1
     candidate_separation: float = 0.1
+    rematch_pool: int = 16
+    rematch_pixels: int = 160
+    rematch_thresholds_px: tuple[float, ...] = (3.0, 3.0, 3.0)
     silhouette_range: float = 0.0
     margin: float = 1.2
     depth_samples: int = 64
@@ -112,6 +131,15 @@ class InferenceConfig:
             raise ValueError(f"mask_refinements must be >= 0, got {self.mask_refinements}")
         if self.candidates < 1:
             raise ValueError(f"candidates must be >= 1, got {self.candidates}")
+        if self.rematch_pool < 0 or self.rematch_pixels < 4:
+            raise ValueError(
+                f"rematch_pool must be >= 0 and rematch_pixels >= 4, got {self.rematch_pool} "
+                f"and {self.rematch_pixels}"
+            )
+        if not all(t > 0 for t in self.rematch_thresholds_px):
+            raise ValueError(
+                f"rematch_thresholds_px must be positive, got {self.rematch_thresholds_px}"
+            )
         if not 0.0 <= self.candidate_separation < 1.0:
             raise ValueError(
                 f"candidate_separation must be in [0, 1), got {self.candidate_separation}"
@@ -136,7 +164,8 @@ class PosePrediction:
             (object frame, mm); inliers: indices into them. With ``candidates`` > 1 a pixel
             appears once per candidate.
         depth_shift_mm: the RGB-D z correction applied (0 without depth).
-        seconds: time per step (``mask``, ``cnn``, ``matching``, ``pnp``, ``depth``, ``total``).
+        seconds: time per step (``mask``, ``cnn``, ``matching``, ``pnp``, ``rematch``,
+            ``silhouette``, ``depth``, ``total``).
         crop_mask: ``(size, size)`` bool, the crop pixels taken as the object (the matched pixels
             are drawn from them, the RGB-D correction reads the sensor depth there); None when no
             crop was made.
@@ -283,8 +312,9 @@ class PoseEstimator:
         ]
         pixels = torch.stack([cols, rows], dim=-1)[keep].double().numpy()
         points = points[keep.numpy()]
+        kept_pixels, kept_features = pixels, features[rows, cols][keep]
         if self.config.candidates > 1:
-            pairs, points = self.candidate_points(features[rows, cols][keep])
+            pairs, points = self.candidate_points(kept_features)
             pixels = pixels[pairs]
         seconds["matching"], clock = time.perf_counter() - clock, time.perf_counter()
         K_crop = crop.intrinsics(K)
@@ -293,6 +323,9 @@ class PoseEstimator:
         if not result.success:
             return self._failure(mask, crop, (pixels, points, result.inliers), seconds, start)
         pose, clock = result.pose.copy(), time.perf_counter()
+        if self.config.rematch_pool > 0:
+            pose = self.rematched(pose, kept_pixels, kept_features, K_crop)
+        seconds["rematch"], clock = time.perf_counter() - clock, time.perf_counter()
         if self.config.silhouette_range > 0:
             pose = self.silhouette_corrected(pose, crop, K_crop, pixels_mask.numpy())
         seconds["silhouette"] = time.perf_counter() - clock
@@ -405,6 +438,50 @@ class PoseEstimator:
             taken[:, j] = (count < k) & ~(near & taken[:, :j]).any(dim=1)
         pixel, slot = torch.nonzero(taken, as_tuple=True)  # row-major: each pixel's best first
         return pixel.numpy(), self.cloud_points[order[pixel, slot].numpy()]
+
+    def match_pool(self, features: torch.Tensor, k: int) -> np.ndarray:
+        """``(M, k, 3)`` each pixel's ``k`` best-matching cloud points (object frame, mm), best
+        first (fewer when the cloud is smaller).
+
+        Args:
+            features: ``(M, F)`` CNN features of the pixels.
+            k: matches per pixel.
+        """
+        k = min(k, len(self.cloud_points))
+        if len(features) == 0 or k == 0:
+            return np.zeros((len(features), 0, 3))
+        best = (features.float() @ self._cloud_features_t).topk(k, dim=1).indices
+        return self.cloud_points[best.numpy()]
+
+    def rematched(
+        self, pose: np.ndarray, pixels: np.ndarray, features: torch.Tensor, K_crop: np.ndarray
+    ) -> np.ndarray:
+        """The pose after re-matching (`nerffeat_lite.rematch`; what `predict` applies when
+        ``config.rematch_pool`` > 0).
+
+        Args:
+            pose: ``(4, 4)`` object-to-camera pose (mm), PnP's.
+            pixels: ``(M, 2)`` the kept crop pixels ``(u, v)``; features: ``(M, F)`` theirs.
+            K_crop: ``(3, 3)`` the crop's intrinsics.
+
+        Returns:
+            ``(4, 4)`` the refined pose (the given one when too few pixels agree with it).
+        """
+        if len(pixels) > self.config.rematch_pixels:
+            every = np.linspace(0, len(pixels) - 1, self.config.rematch_pixels).round()
+            every = torch.from_numpy(every.astype(np.int64))
+            pixels, features = pixels[every.numpy()], features[every]
+        pool = self.match_pool(features, self.config.rematch_pool)
+        if pool.shape[1] == 0:
+            return pose
+        return rematch_pose(
+            pose,
+            pixels,
+            pool,
+            K_crop,
+            self.config.rematch_thresholds_px,
+            self.config.pnp.min_inliers,
+        ).pose
 
     def _failure(self, mask, crop, matches, seconds, start) -> PosePrediction:
         seconds["total"] = time.perf_counter() - start

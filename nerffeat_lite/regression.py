@@ -149,6 +149,11 @@ class RegressionEstimator(PoseEstimator):
         points (mm)."""
         return mask_logits, object_points(self.model.stage1, features)
 
+    def match_pool(self, features: torch.Tensor, k: int) -> np.ndarray:
+        """``(M, 1, 3)``: each pixel's regressed coordinate is its only candidate, so re-matching
+        after PnP reduces to re-selecting the inliers and refining the pose on them."""
+        return object_points(self.model.stage1, features)[:, None]
+
     def candidate_points(self, features: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
         """One candidate per pixel, its regressed coordinate (a regression has no others)."""
         return np.arange(len(features)), object_points(self.model.stage1, features)

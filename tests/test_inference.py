@@ -99,6 +99,12 @@ def test_bad_inputs_are_named():
         InferenceConfig(mask_refinements=-1)
     with pytest.raises(ValueError, match="silhouette_range"):
         InferenceConfig(silhouette_range=1.0)
+    with pytest.raises(ValueError, match="rematch_pool"):
+        InferenceConfig(rematch_pool=-1)
+    with pytest.raises(ValueError, match="rematch_pixels"):
+        InferenceConfig(rematch_pixels=3)
+    with pytest.raises(ValueError, match="rematch_thresholds_px"):
+        InferenceConfig(rematch_thresholds_px=(3.0, -1.0))
 
 
 def _flat_estimator(config: InferenceConfig) -> PoseEstimator:
@@ -232,6 +238,49 @@ def test_candidates_let_pnp_use_every_pixel_of_a_symmetric_object():
     )
     np.testing.assert_allclose(both.pose[:3, :3], found[:3, :3], atol=1e-3)
     np.testing.assert_allclose(both.pose[:3, 3], found[:3, 3], atol=0.1)
+
+
+def test_the_match_pool_is_each_pixels_best_matches_in_order():
+    # Scores for the query 1 e_0: 10, 9, 8, 7, 1 -> the first k points, best first.
+    points = np.array([[0, 0, 0], [1, 0, 0], [50, 0, 0], [0, 50, 0], [100, 100, 100]], float)
+    features = torch.zeros(5, 12)
+    features[:, 0] = torch.tensor([7.0, 10.0, 1.0, 9.0, 8.0])
+    query = torch.zeros(2, 12)
+    query[:, 0] = torch.tensor([1.0, -1.0])  # the second query ranks them the other way round
+    estimator = _cloud_estimator(points, features)
+    pool = estimator.match_pool(query, 3)
+    np.testing.assert_allclose(pool[0], points[[1, 3, 4]], atol=1e-5)
+    np.testing.assert_allclose(pool[1], points[[2, 0, 4]], atol=1e-5)
+    assert estimator.match_pool(query, 50).shape == (2, 5, 3)  # no more than the cloud holds
+
+
+def test_rematching_moves_a_pnp_pose_onto_the_pixels_true_points():
+    # Each pixel's best match is a point 4 mm from its true one, whose feature is a little lower
+    # (its second best). A pose 1 deg and 8 mm off is pulled onto the true pose.
+    rng = np.random.default_rng(5)
+    true_points = rng.uniform(-40.0, 40.0, (150, 3))
+    decoys = true_points + rng.choice([-4.0, 4.0], (150, 3))
+    pose = np.eye(4)
+    pose[:3, :3] = cv2.Rodrigues(np.array([0.2, 0.3, -0.1]))[0]
+    pose[:3, 3] = [2.0, 4.0, 450.0]
+    K = np.array([[300.0, 0, 32], [0, 300.0, 32], [0, 0, 1]])
+    image = (true_points @ pose[:3, :3].T + pose[:3, 3]) @ K.T
+    pixels = image[:, :2] / image[:, 2:]
+    features = torch.randn(150, 12, generator=torch.Generator().manual_seed(1))
+    features = features / features.norm(dim=1, keepdim=True)
+    estimator = _cloud_estimator(
+        np.concatenate([true_points, decoys]),
+        torch.cat([0.99 * features, features]),
+        rematch_pool=2,
+        rematch_pixels=100,
+    )
+    start = pose.copy()
+    start[:3, :3] = cv2.Rodrigues(np.array([0.2 + 0.0175, 0.3, -0.1]))[0]
+    start[2, 3] += 8.0
+    refined = estimator.rematched(start, pixels, features, K)
+    # float32 cloud points: sub-micrometre rounding, so close rather than exact
+    np.testing.assert_allclose(refined[:3, :3], pose[:3, :3], atol=1e-5)
+    np.testing.assert_allclose(refined[:3, 3], pose[:3, 3], atol=1e-2)
 
 
 def test_the_silhouette_correction_moves_a_misplaced_box_back_to_its_distance():

@@ -78,3 +78,7 @@ def test_the_estimator_solves_poses_from_regressed_points(setup):
     expected = object_points(stage1, coordinates[0, :, v, u].T)
     assert len(expected) >= 4
     np.testing.assert_allclose(prediction.points, expected, atol=1e-6)
+    # Re-matching's pool is the regressed coordinate alone (a regression has no other match).
+    pool = estimator.match_pool(coordinates[0, :, v, u].T, 16)
+    assert pool.shape == (len(expected), 1, 3)
+    np.testing.assert_allclose(pool[:, 0], expected, atol=1e-6)

@@ -1,0 +1,93 @@
+"""Inference settings side by side: pose recalls and time per image of several InferenceConfigs.
+
+Usage: .venv/bin/python benchmarks/inference_variants.py [--object gadget] [--rounds 2]
+       --variant "rematch_pool=0" --variant "" [--variant "rematch_pool=8,mask_refinements=1" ...]
+
+Each ``--variant`` is a comma-separated list of ``NAME=VALUE`` overrides of the full profile's
+`InferenceConfig` (VALUE a Python literal; ``""`` is the profile itself). Loads (or trains) the
+object's full-profile models, builds the feature cloud once, and estimates every test image's pose
+with each variant, with the mask head's masks and with the dataset's; the variants alternate for
+``--rounds`` rounds so that the machine's drifting load hits all alike (the recalls repeat exactly,
+RANSAC being seeded; the times do not). Prints ADD / ADD-S recall on clean and occluded views, AR
+on clean views and the median ms per image by step. Asserts nothing.
+"""
+
+import argparse
+import ast
+import dataclasses
+
+import numpy as np
+
+from data_synth import make_object
+from nerffeat_lite.cache import synthetic_dataset
+from nerffeat_lite.config import preset
+from nerffeat_lite.inference import PoseEstimator
+from nerffeat_lite.pose_eval import evaluate_poses
+from nerffeat_lite.stage2_artifacts import stage2_model
+from nerffeat_lite.stage2_eval import feature_cloud
+from nerffeat_lite.surface import surface_maps
+from nerffeat_lite.views import load_views
+
+
+def parse_variant(text: str, parser: argparse.ArgumentParser) -> dict:
+    """``"a=1,b=(2, 3)"`` -> ``{"a": 1, "b": (2, 3)}`` (commas inside brackets stay)."""
+    overrides, depth, start = {}, 0, 0
+    parts = []
+    for i, char in enumerate(text + ","):
+        depth += char in "([{"
+        depth -= char in ")]}"
+        if char == "," and depth == 0:
+            parts.append(text[start:i])
+            start = i + 1
+    for part in filter(str.strip, parts):
+        name, _, value = part.partition("=")
+        try:
+            overrides[name.strip()] = ast.literal_eval(value.strip())
+        except (ValueError, SyntaxError) as error:
+            parser.error(f"--variant {text!r}: {part!r}: {error}")
+    return overrides
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--object", default="gadget")
+    parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--variant", action="append", required=True)
+    args = parser.parse_args()
+    config = preset("full")
+    variants = {}
+    for text in args.variant:
+        try:
+            variants[text or "(profile)"] = dataclasses.replace(
+                config.inference, **parse_variant(text, parser)
+            )
+        except (TypeError, ValueError) as error:
+            parser.error(f"--variant {text!r}: {error}")
+    root = synthetic_dataset(config.data)
+    obj_id = make_object(args.object).obj_id
+    model, _ = stage2_model(root, obj_id, config.stage1, config.stage2, seed=config.seed)
+    views = load_views(root, obj_id, config.stage2.crop_size, segment=False)
+    surfaces = surface_maps(model.stage1, views, config.stage2.surface_samples)
+    cloud = feature_cloud(model, surfaces, config.inference.cloud_spacing)
+    print(f"{args.object}: {len(cloud.points)} cloud points; recalls clean / occluded")
+    for round_ in range(1, args.rounds + 1):
+        print(f"round {round_}")
+        for label, inference in variants.items():
+            estimator = PoseEstimator(model, cloud, inference)
+            for masks, gt_mask in (("mask head", False), ("dataset", True)):
+                evaluation = evaluate_poses(
+                    estimator, root, obj_id, gt_mask=gt_mask, progress=False
+                )
+                clean, occluded = evaluation.summary["clean"], evaluation.summary["occluded"]
+                seconds = [p.seconds for p in evaluation.predictions]
+                steps = {k: 1000 * np.median([s.get(k, 0.0) for s in seconds]) for k in seconds[0]}
+                shown = ", ".join(f"{k} {v:.1f}" for k, v in steps.items() if v > 0.05)
+                print(
+                    f"  {label:40s} {masks:9s} ADD {clean['add_recall']:.2f} / "
+                    f"{occluded['add_recall']:.2f}  ADD-S {clean['adds_recall']:.2f} / "
+                    f"{occluded['adds_recall']:.2f}  AR {clean['ar']:.2f} | ms: {shown}"
+                )
+
+
+if __name__ == "__main__":
+    main()
