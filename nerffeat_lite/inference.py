@@ -20,7 +20,7 @@
 5. **Re-matching** (``rematch_pool`` > 0; an addition to the paper, `nerffeat_lite.rematch`): each
    kept pixel (at most ``rematch_pixels``) re-chooses, among its ``rematch_pool`` best cloud
    matches, the point nearest its reprojection under the PnP pose, and the pose is refined on the
-   pixels whose choice agrees (Levenberg-Marquardt, shrinking thresholds).
+   pixels whose choice agrees (Levenberg-Marquardt rounds, then SQPnP's object-space solve).
 6. **Silhouette distance**, optional (``silhouette_range`` > 0; an addition to the paper): the
    NeRF's silhouette is rendered at the PnP pose and the object moved along its viewing ray to
    where that silhouette fits the crop's mask best (`nerffeat_lite.silhouette_depth`).
@@ -91,6 +91,12 @@ class InferenceConfig:
         rematch_pixels: most kept pixels re-matched (evenly subsampled): the pool's top-k search
             is the step's cost.
         rematch_thresholds_px: the re-matching rounds' inlier thresholds, pixels.
+        rematch_object_space: solve the last round's pixels once more with SQPnP (object-space
+            error, `nerffeat_lite.rematch`). On the gadget (two models, seeds 0 and 1, 40 clean /
+            20 occluded views, scratch comparison) ADD with the mask head's masks went
+            0.93 / 0.40 -> 0.93 / 0.50 and 0.55 / 0.50 -> 0.62 / 0.55, and the median depth error
+            of the clean views +5.2 -> +4.1 and +9.2 -> +7.1 mm; on the ring and the brick
+            (seed 0) ADD-S 0.40 -> 0.35 and 0.07 -> 0.05.
         silhouette_range: largest relative change of the object's distance that the
             silhouette correction (`nerffeat_lite.silhouette_depth`) may make to a PnP pose, in
             steps of about 1 %; 0 (the default) turns it off, as the paper's RGB pipeline. It
@@ -115,6 +121,7 @@ class InferenceConfig:
     rematch_pool: int = 16
     rematch_pixels: int = 160
     rematch_thresholds_px: tuple[float, ...] = (3.0, 3.0, 3.0)
+    rematch_object_space: bool = True
     silhouette_range: float = 0.0
     margin: float = 1.2
     depth_samples: int = 64
@@ -139,6 +146,10 @@ class InferenceConfig:
         if not all(t > 0 for t in self.rematch_thresholds_px):
             raise ValueError(
                 f"rematch_thresholds_px must be positive, got {self.rematch_thresholds_px}"
+            )
+        if not isinstance(self.rematch_object_space, bool):
+            raise ValueError(
+                f"rematch_object_space must be a bool, got {self.rematch_object_space!r}"
             )
         if not 0.0 <= self.candidate_separation < 1.0:
             raise ValueError(
@@ -481,6 +492,7 @@ class PoseEstimator:
             K_crop,
             self.config.rematch_thresholds_px,
             self.config.pnp.min_inliers,
+            self.config.rematch_object_space,
         ).pose
 
     def _failure(self, mask, crop, matches, seconds, start) -> PosePrediction:

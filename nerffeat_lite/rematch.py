@@ -10,6 +10,13 @@ pixels whose choice lies within a threshold, and refines the pose on them with L
 correspondences are restricted to what the features allow. No symmetry labels are needed: on a
 symmetric object the pool holds the copies and the pose picks the one that agrees with the rest of
 the image. An addition to the paper (its pipeline stops at PnP-RANSAC).
+
+Optionally the last round's pixels are solved once more with SQPnP (``cv2.SOLVEPNP_SQPNP``, the
+global minimum of the object-space error: each 3D point's distance to its pixel's line of sight).
+Here the pixels are exact and the 3D points carry the matching noise, and a fit of the reprojection
+error then shrinks the object's apparent size, placing it too far (the attenuation of least squares
+with noisy regressors, about sigma^2 / s^2 for noise sigma over a spread s); the object-space error
+has the noise on its measured side.
 """
 
 from __future__ import annotations
@@ -60,6 +67,7 @@ def rematch_pose(
     K: np.ndarray,
     thresholds_px: tuple[float, ...] = (8.0, 5.0, 3.0, 3.0),
     min_inliers: int = 6,
+    object_space: bool = False,
 ) -> RematchResult:
     """Refine a pose by letting each pixel re-choose its 3D point among its feature matches.
 
@@ -72,6 +80,8 @@ def rematch_pose(
         thresholds_px: one round per entry: the largest reprojection distance (pixels) of a
             pixel's nearest candidate for the pixel to join that round's refinement.
         min_inliers: a round with fewer inliers stops the rounds (the last pose is kept).
+        object_space: after the rounds, solve the last round's inliers with SQPnP (see the
+            module docstring); kept only when it succeeds with a finite pose.
 
     Returns:
         `RematchResult`.
@@ -117,4 +127,28 @@ def rematch_pose(
         if not np.isfinite(refined).all():
             break
         pose, choice, inliers, rounds = refined, nearest, within, rounds + 1
+    if object_space and rounds > 0:
+        pose = _object_space_pose(pose, pool[inliers, choice[inliers]], pixels[inliers], K)
     return RematchResult(pose, choice, inliers, rounds)
+
+
+def _object_space_pose(
+    pose: np.ndarray, points: np.ndarray, pixels: np.ndarray, K: np.ndarray
+) -> np.ndarray:
+    """SQPnP's pose for ``(N, 3)`` points at ``(N, 2)`` pixels; ``pose`` where it fails."""
+    try:
+        ok, rvec, tvec = cv2.solvePnP(
+            np.ascontiguousarray(points),
+            np.ascontiguousarray(pixels),
+            K,
+            None,
+            flags=cv2.SOLVEPNP_SQPNP,
+        )
+    except cv2.error:
+        return pose
+    if not ok:
+        return pose
+    solved = np.eye(4)
+    solved[:3, :3] = cv2.Rodrigues(rvec)[0]
+    solved[:3, 3] = np.asarray(tvec, np.float64).reshape(3)
+    return solved if np.isfinite(solved).all() else pose

@@ -89,3 +89,28 @@ def test_bad_inputs_are_named():
         rematch_pose(TRUE, pixels, POINTS[:, None], np.eye(4))
     with pytest.raises(ValueError, match="thresholds_px"):
         rematch_pose(TRUE, pixels, POINTS[:, None], K, thresholds_px=(3.0, 0.0))
+
+
+def test_the_object_space_solve_removes_the_depth_bias_of_noisy_points():
+    # Exact pixels of 400 points (spread 20 mm per axis) at 500 mm; the pool holds the points with
+    # 4 mm of Gaussian noise. Least squares on the reprojection error shrinks the apparent size by
+    # about sigma^2 / s^2 = 4 % and so places the object about 20 mm too far; the object-space
+    # error (SQPnP) has the noise on its measured side. Mean over 5 draws.
+    true = _pose([0.2, -0.1, 0.3], [0.0, 0.0, 500.0])
+    too_far = {False: [], True: []}
+    for seed in range(5):
+        rng = np.random.default_rng(10 + seed)
+        points = rng.normal(0.0, 20.0, (400, 3))
+        noisy = (points + rng.normal(0.0, 4.0, points.shape))[:, None]
+        pixels = _pixels(points, true)
+        for object_space in too_far:
+            found = rematch_pose(true, pixels, noisy, K, (1e6,), object_space=object_space)
+            too_far[object_space].append(found.pose[2, 3] - 500.0)
+    reprojection, object_space = np.mean(too_far[False]), np.mean(too_far[True])
+    assert 12.0 < reprojection < 30.0, reprojection
+    assert abs(object_space) < 0.25 * reprojection, (object_space, reprojection)
+
+
+def test_the_object_space_solve_keeps_an_exact_pose():
+    result = rematch_pose(TRUE, _pixels(POINTS, TRUE), POINTS[:, None], K, object_space=True)
+    np.testing.assert_allclose(result.pose, TRUE, atol=1e-6)
