@@ -1,15 +1,17 @@
 """Inference settings side by side: pose recalls and time per image of several InferenceConfigs.
 
-Usage: .venv/bin/python benchmarks/inference_variants.py [--object gadget] [--rounds 2]
+Usage: .venv/bin/python benchmarks/inference_variants.py [--object gadget] [--rounds 2] [--seed S]
        --variant "rematch_pool=0" --variant "" [--variant "rematch_pool=8,mask_refinements=1" ...]
 
 Each ``--variant`` is a comma-separated list of ``NAME=VALUE`` overrides of the full profile's
 `InferenceConfig` (VALUE a Python literal; ``""`` is the profile itself). Loads (or trains) the
 object's full-profile models, builds the feature cloud once, and estimates every test image's pose
-with each variant, with the mask head's masks and with the dataset's; the variants alternate for
-``--rounds`` rounds so that the machine's drifting load hits all alike (the recalls repeat exactly,
-RANSAC being seeded; the times do not). Prints ADD / ADD-S recall on clean and occluded views, AR
-on clean views and the median ms per image by step. Asserts nothing.
+with each variant, with the mask head's masks and with the dataset's (``--seed``: the models of
+another seed, trained if not cached, as `benchmarks/stage2.py --seed` caches them). The variants
+alternate for ``--rounds`` rounds so that the machine's drifting load hits all alike (the recalls
+repeat exactly, RANSAC being seeded; the times do not). Prints ADD / ADD-S recall on clean and
+occluded views, AR on clean views, the clean views' median depth error (mm; positive: placed too
+far; reads the ground-truth poses) and the median ms per image by step. Asserts nothing.
 """
 
 import argparse
@@ -53,8 +55,11 @@ def main() -> None:
     parser.add_argument("--object", default="gadget")
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--variant", action="append", required=True)
+    parser.add_argument("--seed", type=int, default=None, help="the profile's seed if omitted")
     args = parser.parse_args()
     config = preset("full")
+    if args.seed is not None:
+        config = dataclasses.replace(config, seed=args.seed)
     variants = {}
     for text in args.variant:
         try:
@@ -69,7 +74,10 @@ def main() -> None:
     views = load_views(root, obj_id, config.stage2.crop_size, segment=False)
     surfaces = surface_maps(model.stage1, views, config.stage2.surface_samples)
     cloud = feature_cloud(model, surfaces, config.inference.cloud_spacing)
-    print(f"{args.object}: {len(cloud.points)} cloud points; recalls clean / occluded")
+    print(
+        f"{args.object}, seed {config.seed}: {len(cloud.points)} cloud points; recalls clean / "
+        "occluded; median depth error (mm, + too far) of the clean views"
+    )
     for round_ in range(1, args.rounds + 1):
         print(f"round {round_}")
         for label, inference in variants.items():
@@ -79,13 +87,19 @@ def main() -> None:
                     estimator, root, obj_id, gt_mask=gt_mask, progress=False
                 )
                 clean, occluded = evaluation.summary["clean"], evaluation.summary["occluded"]
+                depth_errors = [
+                    p.pose[2, 3] - evaluation.frames[k].T_m2c[2, 3]
+                    for k in evaluation.part("clean")
+                    if (p := evaluation.predictions[k]).success
+                ]
                 seconds = [p.seconds for p in evaluation.predictions]
                 steps = {k: 1000 * np.median([s.get(k, 0.0) for s in seconds]) for k in seconds[0]}
                 shown = ", ".join(f"{k} {v:.1f}" for k, v in steps.items() if v > 0.05)
                 print(
                     f"  {label:40s} {masks:9s} ADD {clean['add_recall']:.2f} / "
                     f"{occluded['add_recall']:.2f}  ADD-S {clean['adds_recall']:.2f} / "
-                    f"{occluded['adds_recall']:.2f}  AR {clean['ar']:.2f} | ms: {shown}"
+                    f"{occluded['adds_recall']:.2f}  AR {clean['ar']:.2f}  "
+                    f"dz {np.median(depth_errors):+.1f} | ms: {shown}"
                 )
 
 
