@@ -31,6 +31,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -83,7 +84,8 @@ class InferenceConfig:
         rematch_pool: best cloud matches per pixel that the re-matching after PnP chooses among
             (`nerffeat_lite.rematch`); 0 turns it off (the paper's pipeline). On the gadget
             (notebook 04's model, `benchmarks/inference_variants.py`, 40 clean / 20 occluded
-            views) ADD went 0.75 / 0.45 -> 0.93 / 0.40 with the mask head's masks and
+            views), with the Levenberg-Marquardt rounds alone (``rematch_object_space=False``),
+            ADD went 0.75 / 0.45 -> 0.93 / 0.40 with the mask head's masks and
             0.80 / 0.35 -> 0.93 / 0.50 with the dataset's, for 4.5-6.5 ms per image; a pool of
             8 gave 0.90 / 0.35 (mask head), and 32 with looser first rounds (8, 5, 3, 3 px)
             0.85 / 0.35: pixels far from the pose let wrong matches pull the least squares.
@@ -92,11 +94,11 @@ class InferenceConfig:
             is the step's cost.
         rematch_thresholds_px: the re-matching rounds' inlier thresholds, pixels.
         rematch_object_space: solve the last round's pixels once more with SQPnP (object-space
-            error, `nerffeat_lite.rematch`). On the gadget (two models, seeds 0 and 1, 40 clean /
-            20 occluded views, scratch comparison) ADD with the mask head's masks went
-            0.93 / 0.40 -> 0.93 / 0.50 and 0.55 / 0.50 -> 0.62 / 0.55, and the median depth error
-            of the clean views +5.2 -> +4.1 and +9.2 -> +7.1 mm; on the ring and the brick
-            (seed 0) ADD-S 0.40 -> 0.35 and 0.07 -> 0.05.
+            error, `nerffeat_lite.rematch`). On the gadget (seeds 0 and 1,
+            `benchmarks/inference_variants.py --seed S`, 40 clean / 20 occluded views) ADD with
+            the mask head's masks went 0.93 / 0.40 -> 0.93 / 0.50 and 0.55 / 0.50 -> 0.62 / 0.55,
+            and the clean views' median depth error +5.2 -> +4.1 and +9.2 -> +7.1 mm; on the
+            ring and the brick (seed 0, notebook 05) ADD-S 0.40 -> 0.35 and 0.07 -> 0.05.
         silhouette_range: largest relative change of the object's distance that the
             silhouette correction (`nerffeat_lite.silhouette_depth`) may make to a PnP pose, in
             steps of about 1 %; 0 (the default) turns it off, as the paper's RGB pipeline. It
@@ -143,9 +145,10 @@ class InferenceConfig:
                 f"rematch_pool must be >= 0 and rematch_pixels >= 4, got {self.rematch_pool} "
                 f"and {self.rematch_pixels}"
             )
-        if not all(t > 0 for t in self.rematch_thresholds_px):
+        if not all(math.isfinite(t) and t > 0 for t in self.rematch_thresholds_px):
             raise ValueError(
-                f"rematch_thresholds_px must be positive, got {self.rematch_thresholds_px}"
+                f"rematch_thresholds_px must be finite and positive, got "
+                f"{self.rematch_thresholds_px}"
             )
         if not isinstance(self.rematch_object_space, bool):
             raise ValueError(

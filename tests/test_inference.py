@@ -105,6 +105,8 @@ def test_bad_inputs_are_named():
         InferenceConfig(rematch_pixels=3)
     with pytest.raises(ValueError, match="rematch_thresholds_px"):
         InferenceConfig(rematch_thresholds_px=(3.0, -1.0))
+    with pytest.raises(ValueError, match="rematch_thresholds_px"):
+        InferenceConfig(rematch_thresholds_px=(float("inf"),))
 
 
 def _flat_estimator(config: InferenceConfig) -> PoseEstimator:
