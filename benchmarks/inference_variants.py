@@ -15,10 +15,10 @@ far; reads the ground-truth poses) and the median ms per image by step. Asserts 
 """
 
 import argparse
-import ast
 import dataclasses
 
 import numpy as np
+from overrides import apply_overrides
 
 from data_synth import make_object
 from nerffeat_lite.cache import synthetic_dataset
@@ -31,23 +31,16 @@ from nerffeat_lite.surface import surface_maps
 from nerffeat_lite.views import load_views
 
 
-def parse_variant(text: str, parser: argparse.ArgumentParser) -> dict:
-    """``"a=1,b=(2, 3)"`` -> ``{"a": 1, "b": (2, 3)}`` (commas inside brackets stay)."""
-    overrides, depth, start = {}, 0, 0
-    parts = []
+def split_assignments(text: str) -> list[str]:
+    """``"a=1,b=(2, 3)"`` -> ``["a=1", "b=(2, 3)"]`` (commas inside brackets stay)."""
+    parts, depth, start = [], 0, 0
     for i, char in enumerate(text + ","):
         depth += char in "([{"
         depth -= char in ")]}"
         if char == "," and depth == 0:
-            parts.append(text[start:i])
+            parts.append(text[start:i].strip())
             start = i + 1
-    for part in filter(str.strip, parts):
-        name, _, value = part.partition("=")
-        try:
-            overrides[name.strip()] = ast.literal_eval(value.strip())
-        except (ValueError, SyntaxError) as error:
-            parser.error(f"--variant {text!r}: {part!r}: {error}")
-    return overrides
+    return [part for part in parts if part]
 
 
 def main() -> None:
@@ -60,14 +53,10 @@ def main() -> None:
     config = preset("full")
     if args.seed is not None:
         config = dataclasses.replace(config, seed=args.seed)
-    variants = {}
-    for text in args.variant:
-        try:
-            variants[text or "(profile)"] = dataclasses.replace(
-                config.inference, **parse_variant(text, parser)
-            )
-        except (TypeError, ValueError) as error:
-            parser.error(f"--variant {text!r}: {error}")
+    variants = {
+        text or "(profile)": apply_overrides(config.inference, split_assignments(text), parser)
+        for text in args.variant
+    }
     root = synthetic_dataset(config.data)
     obj_id = make_object(args.object).obj_id
     model, _ = stage2_model(root, obj_id, config.stage1, config.stage2, seed=config.seed)

@@ -483,8 +483,8 @@ class PoseEstimator:
         """
         if len(pixels) > self.config.rematch_pixels:
             every = np.linspace(0, len(pixels) - 1, self.config.rematch_pixels).round()
-            every = torch.from_numpy(every.astype(np.int64))
-            pixels, features = pixels[every.numpy()], features[every]
+            every = every.astype(np.int64)
+            pixels, features = pixels[every], features[torch.from_numpy(every)]
         pool = self.match_pool(features, self.config.rematch_pool)
         if pool.shape[1] == 0:
             return pose

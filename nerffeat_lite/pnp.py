@@ -29,7 +29,7 @@ import cv2
 import numpy as np
 import torch
 
-__all__ = ["METHODS", "PnPConfig", "PnPResult", "solve_pnp"]
+__all__ = ["METHODS", "PnPConfig", "PnPResult", "pose_matrix", "solve_pnp"]
 
 METHODS = ("usac_magsac", "epnp", "p3p", "iterative")
 """Accepted `PnPConfig.method` values."""
@@ -213,7 +213,8 @@ def _ransac(points_3d, pixels, K, config):
     return bool(ok), rvec, tvec, inliers
 
 
-def _pose_matrix(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
+def pose_matrix(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
+    """OpenCV's ``(3, 1)`` Rodrigues vector and translation -> ``(4, 4)`` float64 pose."""
     pose = np.eye(4)
     pose[:3, :3] = cv2.Rodrigues(np.asarray(rvec, np.float64).reshape(3, 1))[0]
     pose[:3, 3] = np.asarray(tvec, np.float64).reshape(3)
@@ -269,7 +270,7 @@ def solve_pnp(points_3d, pixels, K, config: PnPConfig | None = None) -> PnPResul
         rvec, tvec = cv2.solvePnPRefineLM(
             points_3d[inliers], pixels[inliers], K, None, rvec.copy(), tvec.copy()
         )
-    pose = _pose_matrix(rvec, tvec)
+    pose = pose_matrix(rvec, tvec)
     if not np.isfinite(pose).all():
         return failed
     rmse = _rmse_px(points_3d[inliers], pixels[inliers], K, pose)

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from nerffeat_lite.pnp import pose_matrix
+
 __all__ = ["RematchResult", "rematch_pose"]
 
 
@@ -121,9 +123,7 @@ def rematch_pose(
             rvec,
             tvec,
         )
-        refined = np.eye(4)
-        refined[:3, :3] = cv2.Rodrigues(rvec)[0]
-        refined[:3, 3] = tvec.reshape(3)
+        refined = pose_matrix(rvec, tvec)
         if not np.isfinite(refined).all():
             break
         pose, choice, inliers, rounds = refined, nearest, within, rounds + 1
@@ -148,7 +148,5 @@ def _object_space_pose(
         return pose
     if not ok:
         return pose
-    solved = np.eye(4)
-    solved[:3, :3] = cv2.Rodrigues(rvec)[0]
-    solved[:3, 3] = np.asarray(tvec, np.float64).reshape(3)
+    solved = pose_matrix(rvec, tvec)
     return solved if np.isfinite(solved).all() else pose
