@@ -53,7 +53,8 @@ class Stage1Metrics:
         psnr_object: PSNR (dB) over the target mask's pixels only.
         iou: IoU of the rendered silhouette (> 0.5) with the visible mask.
         depth_error_mm: mean absolute depth error (mm) over the pixels, of all views, inside both
-            the rendered and the true masks.
+            the rendered and the true masks; NaN when they share no pixel (a model that has learnt
+            no geometry yet, e.g. the paper's MLP after a few seconds on a busy CPU).
         per_view_psnr: ``(N,)`` PSNR of each view.
     """
 
@@ -109,13 +110,11 @@ def evaluate_stage1(
         both = predicted & mask & (depth > 0)
         depth_errors.append((render.depth[both] - depth[both]).abs())
     depth_error = torch.cat(depth_errors)
-    if depth_error.numel() == 0:
-        raise ValueError("no pixel lies inside both the rendered and the true masks")
     return Stage1Metrics(
         float(np.mean(psnr)),
         float(np.mean(psnr_object)),
         float(np.mean(iou)),
-        float(depth_error.mean()),
+        float(depth_error.mean()) if depth_error.numel() else float("nan"),
         np.array(psnr),
     )
 

@@ -1,4 +1,5 @@
 import dataclasses
+import math
 import shutil
 
 import cv2
@@ -139,6 +140,12 @@ def test_held_out_metrics_have_sane_ranges(dataset, views, fitted):
     metrics = evaluate_stage1(fitted, held_out, n_samples=16)
     assert 5.0 < metrics.psnr < 60.0 and 0.5 <= metrics.iou <= 1.0
     assert metrics.depth_error_mm >= 0.0 and len(metrics.per_view_psnr) == 3
+    # A model that has learnt no geometry renders empty silhouettes: IoU 0, depth error undefined
+    # (NaN), not an exception (notebook 02's time-budgeted MLP on a busy machine).
+    renders = render_views(fitted, held_out, n_samples=16)
+    empty = [dataclasses.replace(r, silhouette=torch.zeros_like(r.silhouette)) for r in renders]
+    blank = evaluate_stage1(fitted, held_out, n_samples=16, renders=empty)
+    assert blank.iou == 0.0 and math.isnan(blank.depth_error_mm)
 
 
 def test_bad_configuration_is_rejected():
