@@ -1,10 +1,11 @@
 """Inference settings side by side: pose recalls and time per image of several InferenceConfigs.
 
 Usage: .venv/bin/python benchmarks/inference_variants.py [--object gadget] [--rounds 2] [--seed S]
-       --variant "rematch_pool=0" --variant "" [--variant "rematch_pool=8,mask_refinements=1" ...]
+       --variant "rematch_pool=0" --variant "" [--variant "pnp.refine_error='reprojection'" ...]
 
 Each ``--variant`` is a comma-separated list of ``NAME=VALUE`` overrides of the full profile's
-`InferenceConfig` (VALUE a Python literal; ``""`` is the profile itself). Loads (or trains) the
+`InferenceConfig` (VALUE a Python literal; ``""`` is the profile itself; a dotted NAME reaches
+the PnP settings, ``pnp.iterations=500``). Loads (or trains) the
 object's full-profile models, builds the feature cloud once, and estimates every test image's pose
 with each variant, with the mask head's masks and with the dataset's (``--seed``: the models of
 another seed, trained if not cached, as `benchmarks/stage2.py --seed` caches them). The variants

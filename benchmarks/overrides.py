@@ -17,16 +17,29 @@ def add_set_option(parser: argparse.ArgumentParser, settings: type) -> None:
 
 
 def apply_overrides(settings, assignments: list[str], parser: argparse.ArgumentParser):
-    """``settings`` with each ``NAME=VALUE`` applied (printed); an unknown name or a value that
-    is not a Python literal stops the script through ``parser.error``."""
-    names = {f.name for f in dataclasses.fields(settings)}
+    """``settings`` with each ``NAME=VALUE`` applied (printed); a dotted NAME reaches a nested
+    settings field (``pnp.refine_error='reprojection'``). An unknown name or a value that is not
+    a Python literal stops the script through ``parser.error``."""
     for assignment in assignments:
         name, _, value = assignment.partition("=")
-        if name not in names:
-            parser.error(f"--set {assignment}: {type(settings).__name__} has no field {name!r}")
         try:
-            settings = dataclasses.replace(settings, **{name: ast.literal_eval(value)})
+            parsed = ast.literal_eval(value)
         except (ValueError, SyntaxError) as error:
             parser.error(f"--set {assignment}: {error}")
-        print(f"override: {name} = {getattr(settings, name)!r}")
+        settings = _replace(settings, name.split("."), parsed, assignment, parser)
+        print(f"override: {name} = {parsed!r}")
     return settings
+
+
+def _replace(settings, path: list[str], value, assignment: str, parser: argparse.ArgumentParser):
+    head = path[0]
+    if not dataclasses.is_dataclass(settings) or head not in {
+        f.name for f in dataclasses.fields(settings)
+    }:
+        parser.error(f"--set {assignment}: {type(settings).__name__} has no field {head!r}")
+    if len(path) > 1:
+        value = _replace(getattr(settings, head), path[1:], value, assignment, parser)
+    try:
+        return dataclasses.replace(settings, **{head: value})
+    except ValueError as error:
+        parser.error(f"--set {assignment}: {error}")

@@ -2,7 +2,7 @@
 
 Usage: .venv/bin/python benchmarks/pnp.py [--trials 5] [--matches 2000] [--noise 0.5]
     [--outliers 0.4 0.7 0.85] [--iterations 100 500 1000] [--thresholds 1 2 4 8]
-    [--local-optimisation on off]
+    [--local-optimisation on off] [--refine-error object_space|reprojection] [--no-refine]
 
 Each trial draws a random pose of a 100 mm cube of points about 500 mm in front of a 160x120
 camera (f = 300 px), projects the points, adds Gaussian noise of ``--noise`` px per axis and
@@ -10,7 +10,9 @@ replaces a fraction of the pixels by uniform random pixels in the image. Trial t
 data for every setting. Prints one row per (outlier ratio, method, iterations, threshold):
 success rate (solver success, rotation error < 1 deg and translation error < 1 % of the
 distance), median rotation error (deg), median translation error (% of distance), median
-inlier recall and precision, and median time (ms, refinement included). Runs single-threaded
+inlier recall and precision, and median time (ms, refinement included). The noise is on the
+pixels, where the reprojection polish is the right fit; the default polish, the object-space one,
+is for noise on the 3D points (`nerffeat_lite.pnp.PnPConfig`). Runs single-threaded
 (OpenCV and BLAS) so times compare across machines with background load; asserts nothing.
 """
 
@@ -24,7 +26,7 @@ import time  # noqa: E402
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from nerffeat_lite.pnp import METHODS, PnPConfig, solve_pnp  # noqa: E402
+from nerffeat_lite.pnp import METHODS, REFINE_ERRORS, PnPConfig, solve_pnp  # noqa: E402
 
 K = np.array([[300.0, 0.0, 80.0], [0.0, 300.0, 60.0], [0.0, 0.0, 1.0]])
 WIDTH, HEIGHT = 160, 120
@@ -92,7 +94,8 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, nargs="+", default=[100, 500, 1000])
     parser.add_argument("--thresholds", type=float, nargs="+", default=[1.0, 2.0, 4.0, 8.0])
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
-    parser.add_argument("--no-refine", action="store_true", help="skip solvePnPRefineLM")
+    parser.add_argument("--no-refine", action="store_true", help="skip the polish on the inliers")
+    parser.add_argument("--refine-error", choices=REFINE_ERRORS, default=PnPConfig().refine_error)
     parser.add_argument(
         "--local-optimisation",
         nargs="+",
@@ -105,7 +108,7 @@ def main() -> None:
     cv2.setNumThreads(1)
     print(
         f"OpenCV {cv2.__version__}, 1 thread; {args.matches} matches, {args.noise} px noise, "
-        f"{args.trials} trials per cell, refine={not args.no_refine}"
+        f"{args.trials} trials per cell, refine={not args.no_refine} ({args.refine_error})"
     )
     print("success: solver ok, rotation < 1 deg, translation < 1 % of distance")
     header = (
@@ -132,6 +135,7 @@ def main() -> None:
                 iterations=iterations,
                 reprojection_error_px=threshold,
                 refine=not args.no_refine,
+                refine_error=args.refine_error,
                 local_optimisation=lo,
             )
             cell = run_cell(trials, config)

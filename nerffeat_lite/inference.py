@@ -17,10 +17,13 @@
    ``K'``. The cloud is stored in the dataset's object frame (normalised frame -> anchor camera
    frame by the bounds -> object frame by the anchor's label, ``x_obj = T_0^-1 x_anchor``), so PnP
    returns the object-to-camera pose directly: the anchor transfer is folded into the cloud.
+   RANSAC's pose is polished on its inliers by SQPnP on the object-space error
+   (`nerffeat_lite.pnp.PnPConfig.refine_error`): the matched 3D points, not the pixels, carry the
+   noise, and a reprojection fit would place the object too far.
 5. **Re-matching** (``rematch_pool`` > 0; an addition to the paper, `nerffeat_lite.rematch`): each
    kept pixel (at most ``rematch_pixels``) re-chooses, among its ``rematch_pool`` best cloud
    matches, the point nearest its reprojection under the PnP pose, and the pose is refined on the
-   pixels whose choice agrees (Levenberg-Marquardt rounds, then SQPnP's object-space solve).
+   pixels whose choice agrees (rounds of SQPnP's object-space solve).
 6. **Silhouette distance**, optional (``silhouette_range`` > 0; an addition to the paper): the
    NeRF's silhouette is rendered at the PnP pose and the object moved along its viewing ray to
    where that silhouette fits the crop's mask best (`nerffeat_lite.silhouette_depth`).
@@ -83,22 +86,25 @@ class InferenceConfig:
             the feature cloud's bounding-box diagonal (so the k are not one point's neighbours).
         rematch_pool: best cloud matches per pixel that the re-matching after PnP chooses among
             (`nerffeat_lite.rematch`); 0 turns it off (the paper's pipeline). On the gadget
-            (notebook 04's model, `benchmarks/inference_variants.py`, 40 clean / 20 occluded
-            views), with the Levenberg-Marquardt rounds alone (``rematch_object_space=False``),
-            ADD went 0.75 / 0.45 -> 0.93 / 0.40 with the mask head's masks and
-            0.80 / 0.35 -> 0.93 / 0.50 with the dataset's, for 4.5-6.5 ms per image; a pool of
-            8 gave 0.90 / 0.35 (mask head), and 32 with looser first rounds (8, 5, 3, 3 px)
-            0.85 / 0.35: pixels far from the pose let wrong matches pull the least squares.
-            Paying for it with one mask refinement fewer lost occluded views (0.40 -> 0.20).
+            (`benchmarks/inference_variants.py [--seed 1] --variant "rematch_pool=0" --variant ""`,
+            40 clean / 20 occluded views, both solves in object space) ADD with the mask head's
+            masks went 0.93 / 0.60 -> 0.97 / 0.70 on notebook 04's model (seed 0) and
+            0.72 / 0.45 -> 0.70 / 0.50 on seed 1's; with the dataset's masks 0.90 / 0.50 ->
+            0.97 / 0.55 and 0.80 / 0.65 -> 0.75 / 0.75; 3.5-5 ms per image. Earlier, with
+            Levenberg-Marquardt solves: a pool of 8 or of 32 with looser first rounds
+            (8, 5, 3, 3 px) did worse than 16; paying for the step with one mask refinement fewer
+            lost occluded views (0.40 -> 0.20).
         rematch_pixels: most kept pixels re-matched (evenly subsampled): the pool's top-k search
             is the step's cost.
         rematch_thresholds_px: the re-matching rounds' inlier thresholds, pixels.
-        rematch_object_space: solve the last round's pixels once more with SQPnP (object-space
-            error, `nerffeat_lite.rematch`). On the gadget (seeds 0 and 1,
-            `benchmarks/inference_variants.py --seed S`, 40 clean / 20 occluded views) ADD with
-            the mask head's masks went 0.93 / 0.40 -> 0.93 / 0.50 and 0.55 / 0.50 -> 0.62 / 0.55,
-            and the clean views' median depth error +5.2 -> +4.1 and +9.2 -> +7.1 mm; on the
-            ring and the brick (seed 0, notebook 05) ADD-S 0.40 -> 0.35 and 0.07 -> 0.05.
+        rematch_object_space: solve each re-matching round with SQPnP on the object-space error
+            (`nerffeat_lite.rematch`) instead of Levenberg-Marquardt on the reprojection error.
+            Side by side (same command, ``--variant "pnp.refine_error='reprojection',
+            rematch_object_space=False"`` for the reprojection solves in PnP and re-matching):
+            ADD with the mask head's masks 0.93 / 0.40 -> 0.97 / 0.70 (seed 0) and
+            0.55 / 0.50 -> 0.70 / 0.50 (seed 1), dataset masks 0.93 / 0.50 -> 0.97 / 0.55 and
+            0.62 / 0.65 -> 0.75 / 0.75; the clean views' median depth error +5.2 -> +0.8 mm
+            and +9.2 -> +4.7 mm.
         silhouette_range: largest relative change of the object's distance that the
             silhouette correction (`nerffeat_lite.silhouette_depth`) may make to a PnP pose, in
             steps of about 1 %; 0 (the default) turns it off, as the paper's RGB pipeline. It

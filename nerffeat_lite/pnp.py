@@ -29,10 +29,21 @@ import cv2
 import numpy as np
 import torch
 
-__all__ = ["METHODS", "PnPConfig", "PnPResult", "pose_matrix", "solve_pnp"]
+__all__ = [
+    "METHODS",
+    "REFINE_ERRORS",
+    "PnPConfig",
+    "PnPResult",
+    "object_space_pose",
+    "pose_matrix",
+    "solve_pnp",
+]
 
 METHODS = ("usac_magsac", "epnp", "p3p", "iterative")
 """Accepted `PnPConfig.method` values."""
+
+REFINE_ERRORS = ("object_space", "reprojection")
+"""Accepted `PnPConfig.refine_error` values."""
 
 _CLASSIC_FLAGS = {
     "epnp": cv2.SOLVEPNP_EPNP,
@@ -64,7 +75,18 @@ class PnPConfig:
       of the inliers at 1 px noise, where 3 px is best (0.19 vs 0.32 deg at 70 % outliers);
       at 0.5 px noise 3 px stays within 0.01 deg of the best. Real matches are noisier than
       0.5 px, so the threshold leans loose.
-    - ``refine=True``: a least-squares polish on the inliers that cannot raise their RMSE.
+    - ``refine=True``: a least-squares polish on the inliers.
+    - ``refine_error="object_space"``: the polish is SQPnP's global minimum of the object-space
+      error (each 3D point's distance to its pixel's line of sight) rather than
+      Levenberg-Marquardt on the reprojection error. Matched pixels are exact and the matched 3D
+      points carry the noise, and least squares on the reprojection error with noisy 3D points
+      shrinks the object's apparent size and places it too far (the attenuation of regression
+      with noisy regressors, about sigma^2 / s^2 for noise sigma over a spread s); the
+      object-space error has the noise on its measured side (`tests/test_pnp.py` measures both
+      on noisy 3D points). On the gadget's real matches (notebook 04's model, 40 clean / 20
+      occluded test views, mask head's masks, without re-matching): ADD 0.75 / 0.45 with the
+      reprojection polish, 0.93 / 0.60 with the object-space one; the clean views' median depth
+      error +3.9 -> +0.6 mm. With re-matching, see `nerffeat_lite.inference.InferenceConfig`.
     - ``local_optimisation=False``: at 400 matches (``--matches 400 --iterations 1000
       --thresholds 3 --local-optimisation on off``, 10 trials) both succeeded in every trial at
       0.5 px noise up to 85 % outliers, without it in 4-7 ms instead of 16-21 ms at 40-70 %;
@@ -82,8 +104,11 @@ class PnPConfig:
         reprojection_error_px: inlier threshold on the reprojection distance, in pixels (for
             MAGSAC++ an upper bound on the noise scale rather than a hard cut).
         confidence: probability of drawing at least one all-inlier sample, in ``(0, 1)``.
-        refine: polish the pose with ``cv2.solvePnPRefineLM`` on the inliers (least squares on
-            the reprojection error; never raises it).
+        refine: polish the pose on the inliers (``refine_error`` says how).
+        refine_error: ``"object_space"``: `object_space_pose` on the inliers (SQPnP; the
+            polished pose can have a larger reprojection error than RANSAC's);
+            ``"reprojection"``: ``cv2.solvePnPRefineLM`` from RANSAC's pose (least squares on the
+            reprojection error, which it never raises).
         local_optimisation: for ``"usac_magsac"``, run MAGSAC++'s sigma-consensus local
             optimisation on each new best model (OpenCV's ``LOCAL_OPTIM_SIGMA``); without it the
             best minimal-sample pose goes straight to ``refine``.
@@ -98,12 +123,17 @@ class PnPConfig:
     reprojection_error_px: float = 3.0
     confidence: float = 0.999
     refine: bool = True
+    refine_error: str = "object_space"
     min_inliers: int = 6
     local_optimisation: bool = False
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.refine_error not in REFINE_ERRORS:
+            raise ValueError(
+                f"refine_error must be one of {REFINE_ERRORS}, got {self.refine_error!r}"
+            )
         if isinstance(self.iterations, bool) or not isinstance(self.iterations, int):
             raise ValueError(f"iterations must be an int, got {self.iterations!r}")
         if self.iterations < 1:
@@ -221,6 +251,40 @@ def pose_matrix(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
     return pose
 
 
+def object_space_pose(
+    points_3d: np.ndarray, pixels: np.ndarray, K: np.ndarray
+) -> np.ndarray | None:
+    """The pose minimising the object-space error of matches, by SQPnP (``cv2.SOLVEPNP_SQPNP``).
+
+    The object-space error of a match is the distance of its 3D point, moved into the camera, to
+    its pixel's line of sight; SQPnP finds its global minimum over rotations and translations, so
+    no initial pose is needed.
+
+    Args:
+        points_3d: ``(N, 3)`` float64 points, N >= 3.
+        pixels: ``(N, 2)`` float64 pixels ``(u, v)``.
+        K: ``(3, 3)`` intrinsics.
+
+    Returns:
+        ``(4, 4)`` float64 pose from the points' frame to the camera, or None where OpenCV fails
+        or returns a non-finite pose.
+    """
+    try:
+        ok, rvec, tvec = cv2.solvePnP(
+            np.ascontiguousarray(points_3d, dtype=np.float64),
+            np.ascontiguousarray(pixels, dtype=np.float64),
+            np.ascontiguousarray(K, dtype=np.float64),
+            None,
+            flags=cv2.SOLVEPNP_SQPNP,
+        )
+    except cv2.error:
+        return None
+    if not ok:
+        return None
+    pose = pose_matrix(rvec, tvec)
+    return pose if np.isfinite(pose).all() else None
+
+
 def _rmse_px(points_3d: np.ndarray, pixels: np.ndarray, K: np.ndarray, pose: np.ndarray) -> float:
     if len(points_3d) == 0:
         return float("nan")
@@ -266,11 +330,14 @@ def solve_pnp(points_3d, pixels, K, config: PnPConfig | None = None) -> PnPResul
     if not ok or rvec is None or tvec is None:
         return failed
     enough = len(inliers) >= config.min_inliers
-    if config.refine and enough:
+    if config.refine and enough and config.refine_error == "reprojection":
         rvec, tvec = cv2.solvePnPRefineLM(
             points_3d[inliers], pixels[inliers], K, None, rvec.copy(), tvec.copy()
         )
     pose = pose_matrix(rvec, tvec)
+    if config.refine and enough and config.refine_error == "object_space":
+        polished = object_space_pose(points_3d[inliers], pixels[inliers], K)
+        pose = pose if polished is None else polished
     if not np.isfinite(pose).all():
         return failed
     rmse = _rmse_px(points_3d[inliers], pixels[inliers], K, pose)

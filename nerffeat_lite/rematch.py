@@ -5,18 +5,20 @@ PnP-RANSAC fits a pose to each pixel's single best match, and a pixel's best mat
 its true point but one of several points with nearly the same feature (a neighbour along the
 surface, or a symmetric copy). Given RANSAC's pose, `rematch_pose` lets each pixel choose, from
 its ``k`` best feature matches (the "pool"), the point that projects nearest to it, keeps the
-pixels whose choice lies within a threshold, and refines the pose on them with Levenberg-Marquardt
-(``cv2.solvePnPRefineLM``); the rounds repeat with shrinking thresholds, an ICP whose
-correspondences are restricted to what the features allow. No symmetry labels are needed: on a
-symmetric object the pool holds the copies and the pose picks the one that agrees with the rest of
-the image. An addition to the paper (its pipeline stops at PnP-RANSAC).
+pixels whose choice lies within a threshold, and solves the pose again on them; the rounds repeat,
+an ICP whose correspondences are restricted to what the features allow. No symmetry labels are
+needed: on a symmetric object the pool holds the copies and the pose picks the one that agrees
+with the rest of the image. An addition to the paper (its pipeline stops at PnP-RANSAC).
 
-Optionally the last round's pixels are solved once more with SQPnP (``cv2.SOLVEPNP_SQPNP``, the
-global minimum of the object-space error: each 3D point's distance to its pixel's line of sight).
-Here the pixels are exact and the 3D points carry the matching noise, and a fit of the reprojection
-error then shrinks the object's apparent size, placing it too far (the attenuation of least squares
-with noisy regressors, about sigma^2 / s^2 for noise sigma over a spread s); the object-space error
-has the noise on its measured side.
+Each round's solve is either SQPnP (``object_space=True``, `nerffeat_lite.pnp.object_space_pose`:
+the global minimum of the object-space error, each 3D point's distance to its pixel's line of
+sight) or Levenberg-Marquardt on the reprojection error from the current pose
+(``cv2.solvePnPRefineLM``). Here the pixels are exact and the 3D points carry the matching noise,
+and a fit of the reprojection error then shrinks the object's apparent size, placing it too far
+(the attenuation of least squares with noisy regressors, about sigma^2 / s^2 for noise sigma over
+a spread s); the object-space error has the noise on its measured side. The choice matters more
+than in a single solve: a pose placed too far shrinks every projection, so the pixels choose
+candidates that lie farther out on the surface, which keep the next solve too far as well.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from nerffeat_lite.pnp import pose_matrix
+from nerffeat_lite.pnp import object_space_pose, pose_matrix
 
 __all__ = ["RematchResult", "rematch_pose"]
 
@@ -81,9 +83,10 @@ def rematch_pose(
         K: ``(3, 3)`` intrinsics.
         thresholds_px: one round per entry: the largest reprojection distance (pixels) of a
             pixel's nearest candidate for the pixel to join that round's refinement.
-        min_inliers: a round with fewer inliers stops the rounds (the last pose is kept).
-        object_space: after the rounds, solve the last round's inliers with SQPnP (see the
-            module docstring); kept only when it succeeds with a finite pose.
+        min_inliers: a round with fewer inliers, or whose solve fails, stops the rounds (the
+            last pose is kept).
+        object_space: solve each round with SQPnP on the object-space error instead of
+            Levenberg-Marquardt on the reprojection error (see the module docstring).
 
     Returns:
         `RematchResult`.
@@ -113,40 +116,20 @@ def rematch_pose(
         within = np.flatnonzero(distance[rows, nearest] < threshold)
         if len(within) < min_inliers:
             break
-        rvec = cv2.Rodrigues(pose[:3, :3])[0]
-        tvec = pose[:3, 3].reshape(3, 1).copy()
-        rvec, tvec = cv2.solvePnPRefineLM(
-            np.ascontiguousarray(pool[within, nearest[within]]),
-            np.ascontiguousarray(pixels[within]),
-            K,
-            None,
-            rvec,
-            tvec,
-        )
-        refined = pose_matrix(rvec, tvec)
-        if not np.isfinite(refined).all():
+        chosen = np.ascontiguousarray(pool[within, nearest[within]])
+        if object_space:
+            refined = object_space_pose(chosen, pixels[within], K)
+        else:
+            rvec, tvec = cv2.solvePnPRefineLM(
+                chosen,
+                np.ascontiguousarray(pixels[within]),
+                K,
+                None,
+                cv2.Rodrigues(pose[:3, :3])[0],
+                pose[:3, 3].reshape(3, 1).copy(),
+            )
+            refined = pose_matrix(rvec, tvec)
+        if refined is None or not np.isfinite(refined).all():
             break
         pose, choice, inliers, rounds = refined, nearest, within, rounds + 1
-    if object_space and rounds > 0:
-        pose = _object_space_pose(pose, pool[inliers, choice[inliers]], pixels[inliers], K)
     return RematchResult(pose, choice, inliers, rounds)
-
-
-def _object_space_pose(
-    pose: np.ndarray, points: np.ndarray, pixels: np.ndarray, K: np.ndarray
-) -> np.ndarray:
-    """SQPnP's pose for ``(N, 3)`` points at ``(N, 2)`` pixels; ``pose`` where it fails."""
-    try:
-        ok, rvec, tvec = cv2.solvePnP(
-            np.ascontiguousarray(points),
-            np.ascontiguousarray(pixels),
-            K,
-            None,
-            flags=cv2.SOLVEPNP_SQPNP,
-        )
-    except cv2.error:
-        return pose
-    if not ok:
-        return pose
-    solved = pose_matrix(rvec, tvec)
-    return solved if np.isfinite(solved).all() else pose

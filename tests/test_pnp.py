@@ -159,6 +159,7 @@ def test_bad_values_name_the_argument():
         ("reprojection_error_px", float("inf")),
         ("confidence", 1.0),
         ("refine", 1),
+        ("refine_error", "lm"),
         ("local_optimisation", "yes"),
         ("min_inliers", 3),
     ],
@@ -169,7 +170,8 @@ def test_config_checks_name_the_field(field, value):
 
 
 @pytest.mark.parametrize("method", ["usac_magsac", "epnp"])
-def test_refinement_is_not_worse_on_noisy_inliers(method):
+def test_the_reprojection_polish_is_not_worse_on_noisy_pixels(method):
+    """Noise on the pixels: least squares on the reprojection error is the right fit there."""
     rng = np.random.default_rng(4)
     errors = {False: [], True: []}  # refine -> [(rotation deg, translation fraction)] per trial
     for _ in range(5):
@@ -178,7 +180,8 @@ def test_refinement_is_not_worse_on_noisy_inliers(method):
         results = {}
         for refine in (False, True):
             cv2.setRNGSeed(5)  # same samples, so both runs find the same inliers
-            results[refine] = solve_pnp(points, pixels, K, PnPConfig(method=method, refine=refine))
+            config = PnPConfig(method=method, refine=refine, refine_error="reprojection")
+            results[refine] = solve_pnp(points, pixels, K, config)
             assert results[refine].success
             errors[refine].append(_errors(results[refine].pose, truth))
         raw, refined = results[False], results[True]
@@ -192,3 +195,22 @@ def test_refinement_is_not_worse_on_noisy_inliers(method):
     # Nor, on average over the trials, the pose error.
     mean_raw, mean_refined = np.mean(errors[False], axis=0), np.mean(errors[True], axis=0)
     assert (mean_refined <= mean_raw).all(), (mean_raw, mean_refined)
+
+
+def test_the_object_space_polish_removes_the_depth_bias_of_noisy_points():
+    """Noise on the 3D points (as matching gives): the reprojection fit places the object too far
+    (attenuation, about sigma^2 / s^2 = 25 / 833 = 3 % of 500 mm), the object-space one does not."""
+    rng = np.random.default_rng(7)
+    too_far = {"reprojection": [], "object_space": []}  # refine_error -> z error (mm) per trial
+    for _ in range(5):
+        truth = _true_pose(rng)
+        points, pixels, _ = _matches(rng, 300, truth)
+        noisy = points + rng.normal(0.0, 5.0, points.shape)
+        for refine_error in too_far:
+            config = PnPConfig(reprojection_error_px=10.0, refine_error=refine_error)
+            result = solve_pnp(noisy, pixels, K, config)
+            assert result.success and len(result.inliers) > 290
+            too_far[refine_error].append(result.pose[2, 3] - truth[2, 3])
+    reprojection, object_space = np.mean(too_far["reprojection"]), np.mean(too_far["object_space"])
+    assert reprojection > 6.0, too_far  # measured 12.3 (6-16 per trial)
+    assert abs(object_space) < 0.25 * reprojection, too_far  # measured -2.0 (-8 to +2)
