@@ -6,7 +6,9 @@ Usage: .venv/bin/python benchmarks/stage2.py [--object gadget] [--steps N] [--th
 Fits (or loads from the cache) the full-profile stage 1 of the object, then trains stage 2 on its
 60 training views and reports, on the clean test views with their random backgrounds: the
 fraction of masked pixels whose best-matching cloud point lies within 0.1 diameter of the true
-surface point, the median match error, and the IoU of the mask head. The held-out figures are
+surface point, the median match error, and the IoU of the mask head; for a symmetric object also
+the fraction within 0.1 diameter of the nearest symmetric image of the true point (the
+symmetries come from models_info, for this evaluation only). The held-out figures are
 also tracked during training (their time is excluded from the clock), and an untrained U-Net and
 feature field give the chance level. ``--seed`` replaces the profile's seed (0) for both stages, to
 see how much of a difference between settings is one run's luck. Prints figures; asserts nothing.
@@ -23,6 +25,7 @@ from data_synth import make_object
 from nerffeat_lite.bop import load_models_info
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
+from nerffeat_lite.metrics import symmetry_transforms
 from nerffeat_lite.stage1_artifacts import stage1_cache_path, stage1_model
 from nerffeat_lite.stage2 import Stage2Config, fit_stage2, untrained_stage2
 from nerffeat_lite.stage2_artifacts import save_stage2, stage2_cache_path
@@ -58,7 +61,10 @@ def main() -> None:
     stage2 = apply_overrides(stage2, args.set, parser)
     root = synthetic_dataset(config.data)
     obj_id = make_object(args.object).obj_id
-    diameter = load_models_info(root)[obj_id].diameter
+    info = load_models_info(root)[obj_id]
+    diameter = info.diameter
+    symmetries = symmetry_transforms(info, max_step_rad=0.05)
+    symmetric = len(symmetries) > 1
     stage1, cached = stage1_model(root, obj_id, config.stage1, seed=config.seed, progress=False)
     print(f"stage 1 ({'cached' if cached else 'fitted'}): {stage1.history[-1]['seconds']:.1f} s")
     views = load_views(root, obj_id, stage2.crop_size, segment=False)
@@ -78,7 +84,9 @@ def main() -> None:
 
     def held_out_metrics(model):
         cloud = feature_cloud(model, surfaces, config.inference.cloud_spacing)
-        return evaluate_stage2(model, held_out, cloud, diameter)
+        return evaluate_stage2(
+            model, held_out, cloud, diameter, symmetries=symmetries if symmetric else None
+        )
 
     def track(step, model):
         metrics = held_out_metrics(model)
@@ -86,7 +94,8 @@ def main() -> None:
             f"  step {step:5d}  {model.history[-1]['seconds']:6.1f} s  InfoNCE "
             f"{model.history[-1]['contrastive']:.3f}  "
             f"accuracy {metrics.correspondence_accuracy:.3f}"
-            f"  IoU {metrics.mask_iou:.3f}  median error {metrics.median_error_mm:.1f} mm",
+            + (f" (up to symmetry {metrics.symmetric_accuracy:.3f})" if symmetric else "")
+            + f"  IoU {metrics.mask_iou:.3f}  median error {metrics.median_error_mm:.1f} mm",
             flush=True,
         )
 
@@ -135,6 +144,11 @@ def main() -> None:
         verdict = "met" if met else "NOT met"
         print(f"  {name:44s} {value:8.3f}   target {relation} {target:g}: {verdict}")
     print(f"  median match error: {metrics.median_error_mm:.1f} mm (diameter {diameter:.1f} mm)")
+    if symmetric:
+        print(
+            f"  accuracy up to the {len(symmetries)} symmetry transforms: "
+            f"{metrics.symmetric_accuracy:.3f}"
+        )
 
 
 if __name__ == "__main__":

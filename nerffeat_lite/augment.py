@@ -77,11 +77,6 @@ __all__ = [
     "NOISE_STD",
 ]
 
-# Photometric settings (the paper's colour augmentation, scaled for [0, 1] images).
-JITTER_BRIGHTNESS = 0.3
-JITTER_CONTRAST = 0.3
-JITTER_SATURATION = 0.3
-JITTER_HUE = 0.05
 BLUR_SIGMA = (0.1, 1.0)
 BLUR_KERNEL = 5  # +-2 sigma at the largest sigma
 NOISE_STD = 0.02
@@ -123,8 +118,19 @@ class AugmentConfig:
             is uniform in ``[0, shift_out_max]`` and its direction uniform, so short shifts may
             cut only background.
         background_p: probability of pasting a background where the augmented mask is 0.
-        jitter_p: probability of kornia ``ColorJiggle`` (brightness, contrast, saturation 0.3,
-            hue 0.05 of the colour circle).
+        jitter_p: probability of kornia ``ColorJiggle``.
+        jitter: its ``(brightness, contrast, saturation, hue)`` ranges: factors drawn from
+            ``[1 - x, 1 + x]`` for the first three, a hue shift up to the last as a fraction of
+            the colour circle (``0 <= x``, hue ``<= 0.5``). The default, brightness and contrast
+            0.2 only, is the paper's set (brightness, contrast, noise, blur). Measured with
+            `benchmarks/stage2.py --set "augment.jitter=(...)"` (one 1600-step run each, held-out
+            views): the gadget's accuracy / mask IoU and the brick's accuracy up to its
+            symmetries were 0.862 / 0.878 and 0.334 with (0.3, 0.3, 0.3, 0.05), 0.869 / 0.874
+            and 0.406 with (0.1, 0.1, 0.1, 0.02), 0.874 / 0.893 and 0.381 with the default, and
+            0.879 / 0.873 and 0.412 without jitter. The synthetic test views are lit as the
+            training views, so jitter buys nothing here, and strong shifts cost: hue and
+            saturation recolour the gadget's colour-coded texture, brightness and contrast the
+            shading that is the texture-less brick's only cue. Real photographs need more.
         blur_p: probability of a Gaussian blur with sigma in ``BLUR_SIGMA``.
         noise_p: probability of Gaussian noise of std ``NOISE_STD``.
     """
@@ -138,6 +144,7 @@ class AugmentConfig:
     shift_out_max: float = 0.4
     background_p: float = 0.9
     jitter_p: float = 0.8
+    jitter: tuple[float, float, float, float] = (0.2, 0.2, 0.0, 0.0)
     blur_p: float = 0.2
     noise_p: float = 0.3
 
@@ -156,6 +163,17 @@ class AugmentConfig:
             raise ValueError(f"erase_scale must satisfy 0 < low <= high <= 1, got {erase_scale}")
         if not 0.0 <= self.shift_out_max <= 1.0:
             raise ValueError(f"shift_out_max must lie in [0, 1], got {self.shift_out_max}")
+        message = (
+            f"jitter must be (brightness, contrast, saturation, hue), finite and >= 0 with hue "
+            f"<= 0.5, got {self.jitter!r}"
+        )
+        try:
+            jitter = tuple(float(x) for x in self.jitter)
+        except (TypeError, ValueError):
+            raise ValueError(message) from None
+        if len(jitter) != 4 or not all(0.0 <= x < math.inf for x in jitter) or jitter[3] > 0.5:
+            raise ValueError(message)
+        object.__setattr__(self, "jitter", jitter)
         for name in ("erase_p", "shift_out_p", "background_p", "jitter_p", "blur_p", "noise_p"):
             _check_probability(name, getattr(self, name))
 
@@ -338,11 +356,7 @@ class Augmenter:
             *geometric, data_keys=["input", "mask", "keypoints"]
         )
         self._jitter = (
-            KA.ColorJiggle(
-                JITTER_BRIGHTNESS, JITTER_CONTRAST, JITTER_SATURATION, JITTER_HUE, p=config.jitter_p
-            )
-            if config.jitter_p > 0.0
-            else None
+            KA.ColorJiggle(*config.jitter, p=config.jitter_p) if config.jitter_p > 0.0 else None
         )
         self._blur = (
             KA.RandomGaussianBlur((BLUR_KERNEL, BLUR_KERNEL), BLUR_SIGMA, p=config.blur_p)

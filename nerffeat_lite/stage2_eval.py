@@ -5,7 +5,9 @@ segment=False, with_depth=True)``), around the visible mask, with poses relative
 anchor. A masked pixel's correspondence is the point of the feature cloud whose NeRF feature has
 the largest dot product with the pixel's CNN feature; it is correct when that point lies within
 ``0.1`` diameters of the true surface point, which comes from the ground-truth depth
-(``x = o + z d`` on the pixel's z-normalised ray, in the anchor frame).
+(``x = o + z d`` on the pixel's z-normalised ray, in the anchor frame). Given the object's
+symmetries (evaluation only: training never reads them), the match may instead lie near any
+symmetric image of the true point (``symmetric_accuracy``).
 """
 
 from __future__ import annotations
@@ -83,12 +85,15 @@ class Stage2Metrics:
         mask_iou: mean over views of the IoU of ``mask logit > 0`` with the visible mask.
         median_error_mm: median distance between matched and true points.
         per_view_accuracy: ``(N,)`` correspondence accuracy of each view.
+        symmetric_accuracy: the fraction whose match lies within the threshold of the nearest
+            symmetric image ``S x`` of the true point ``x``; None when no symmetries were given.
     """
 
     correspondence_accuracy: float
     mask_iou: float
     median_error_mm: float
     per_view_accuracy: np.ndarray
+    symmetric_accuracy: float | None = None
 
     def as_dict(self) -> dict[str, float]:
         """The averaged figures as a plain dict."""
@@ -96,7 +101,11 @@ class Stage2Metrics:
             "correspondence_accuracy": self.correspondence_accuracy,
             "mask_iou": self.mask_iou,
             "median_error_mm": self.median_error_mm,
-        }
+        } | (
+            {}
+            if self.symmetric_accuracy is None
+            else {"symmetric_accuracy": self.symmetric_accuracy}
+        )
 
 
 def true_surface_points(views: PosedViews) -> torch.Tensor:
@@ -117,6 +126,7 @@ def evaluate_stage2(
     cloud: FeatureCloud,
     diameter_mm: float,
     threshold: float = 0.1,
+    symmetries: np.ndarray | None = None,
 ) -> Stage2Metrics:
     """Correspondence accuracy and mask IoU on held-out views.
 
@@ -126,6 +136,9 @@ def evaluate_stage2(
         cloud: the feature cloud to match against (`feature_cloud`).
         diameter_mm: object diameter (mm), the unit of the threshold.
         threshold: correct-match distance in diameters.
+        symmetries: ``(S, 4, 4)`` the object's symmetry transforms in its own frame (mm),
+            e.g. `nerffeat_lite.metrics.symmetry_transforms`; they are moved to the anchor frame
+            by the model's anchor label (``T_0 S T_0^-1``).
 
     Returns:
         `Stage2Metrics`.
@@ -138,7 +151,14 @@ def evaluate_stage2(
         model.stage1.bounds.from_normalised(cloud.points.double())
     ).float()
     cloud_features_t = cloud.features.T.contiguous()
-    per_view, errors, ious = [], [], []
+    in_anchor = None
+    if symmetries is not None:
+        symmetries = np.asarray(symmetries, dtype=np.float64)
+        if symmetries.ndim != 3 or symmetries.shape[1:] != (4, 4):
+            raise ValueError(f"symmetries must have shape (S, 4, 4), got {symmetries.shape}")
+        anchor = model.stage1.anchor.double().numpy()
+        in_anchor = torch.as_tensor(anchor @ symmetries @ np.linalg.inv(anchor)).float()
+    per_view, errors, ious, symmetric_errors = [], [], [], []
     for view_features, view_logits, mask, depth, true_points in zip(
         features, logits, views.masks, views.depths, truth, strict=True
     ):
@@ -146,6 +166,12 @@ def evaluate_stage2(
         _, best = best_matches(view_features[pixels], cloud_features_t)
         distance = (cloud_world[best] - true_points[pixels]).norm(dim=-1)
         errors.append(distance)
+        if in_anchor is not None:
+            images = (
+                true_points[pixels] @ in_anchor[:, :3, :3].transpose(1, 2)
+                + in_anchor[:, None, :3, 3]
+            )  # (S, P, 3)
+            symmetric_errors.append((cloud_world[best] - images).norm(dim=-1).amin(dim=0))
         per_view.append(float((distance < threshold * diameter_mm).float().mean()))
         predicted = view_logits > 0
         ious.append(float((predicted & mask).sum() / (predicted | mask).sum().clamp_min(1)))
@@ -155,4 +181,7 @@ def evaluate_stage2(
         mask_iou=float(np.mean(ious)),
         median_error_mm=float(errors.median()),
         per_view_accuracy=np.array(per_view),
+        symmetric_accuracy=None
+        if in_anchor is None
+        else float((torch.cat(symmetric_errors) < threshold * diameter_mm).float().mean()),
     )

@@ -270,6 +270,21 @@ def test_noise_has_the_configured_strength():
     assert abs(float((out.images - 0.5).std()) - NOISE_STD) < 0.2 * NOISE_STD
 
 
+def test_brightness_and_contrast_jitter_keep_grey_grey_and_move_it():
+    """Without saturation and hue ranges the jitter changes the levels of a grey image but not its
+    colour; with a hue range it colours a colourful image differently per channel."""
+    torch.manual_seed(9)
+    grey = torch.linspace(0.2, 0.8, SIZE)[None, None, None].expand(6, 3, SIZE, SIZE).contiguous()
+    masks = torch.ones(6, SIZE, SIZE, dtype=torch.bool)
+    levels = AugmentConfig(**{**OFF, **IDENTITY, "jitter_p": 1.0, "jitter": (0.2, 0.2, 0.0, 0.0)})
+    out = Augmenter(levels, BANK)(grey, masks, interior_pixels(6, 3)).images
+    assert_near(out[:, 0], out[:, 1], atol=1e-5)
+    assert_near(out[:, 1], out[:, 2], atol=1e-5)
+    assert float((out - grey).abs().amax()) > 0.01
+    still = AugmentConfig(**{**OFF, **IDENTITY, "jitter_p": 1.0, "jitter": (0.0, 0.0, 0.0, 0.0)})
+    assert_near(Augmenter(still, BANK)(grey, masks, interior_pixels(6, 3)).images, grey, 1e-5)
+
+
 def test_same_seed_same_batch_and_other_seed_other_batch():
     masks = torch.zeros(3, SIZE, SIZE, dtype=torch.bool)
     masks[:, 5:27, 7:25] = True
@@ -345,6 +360,10 @@ def test_bad_backgrounds_and_config_raise():
         ("shift_out_max", 2.0),
         ("background_p", float("nan")),
         ("jitter_p", 2.0),
+        ("jitter", (0.1, 0.1, 0.1)),
+        ("jitter", (0.1, -0.1, 0.0, 0.0)),
+        ("jitter", (0.0, 0.0, 0.0, 0.6)),
+        ("jitter", 0.2),
         ("blur_p", -1.0),
         ("noise_p", 1.5),
     ]:

@@ -1,6 +1,7 @@
 import copy
 import dataclasses
 
+import numpy as np
 import pytest
 import torch
 
@@ -201,6 +202,45 @@ def test_evaluation_figures_are_in_range(dataset, trained, views, surfaces):
     assert 0.0 <= metrics.correspondence_accuracy <= 1.0
     assert 0.0 <= metrics.mask_iou <= 1.0
     assert metrics.per_view_accuracy.shape == (len(held_out),)
+
+
+def test_symmetric_accuracy_matches_an_object_frame_computation(dataset, trained, views, surfaces):
+    """Up to a 180 deg turn about the object's z axis: the fraction computed here in the object
+    frame (points moved by T_0^-1) equals the one evaluate_stage2 computes in the anchor frame."""
+    model, _ = trained
+    held_out = load_views(
+        dataset, 1, 24, split="test", anchor=views.anchor, with_depth=True, segment=False
+    )
+    cloud = feature_cloud(model, surfaces)
+    diameter = load_models_info(dataset)[1].diameter
+    turn = np.diag([-1.0, -1.0, 1.0, 1.0])
+    metrics = evaluate_stage2(
+        model, held_out, cloud, diameter, symmetries=np.stack([np.eye(4), turn])
+    )
+    plain = evaluate_stage2(model, held_out, cloud, diameter, symmetries=np.eye(4)[None])
+    assert plain.symmetric_accuracy == pytest.approx(plain.correspondence_accuracy)
+    object_from_anchor = np.linalg.inv(model.stage1.anchor.double().numpy())
+
+    def to_object(points):
+        return points @ object_from_anchor[:3, :3].T + object_from_anchor[:3, 3]
+
+    matched_all = to_object(model.stage1.bounds.from_normalised(cloud.points.double().numpy()))
+    truth = true_surface_points(held_out).double().numpy()
+    features, _ = cnn_outputs(model, held_out.images)
+    hits = []
+    for k in range(len(held_out)):
+        pixels = (held_out.masks[k] & (held_out.depths[k] > 0)).numpy()
+        best = (features[k][torch.as_tensor(pixels)] @ cloud.features.T).argmax(dim=1).numpy()
+        matched, true = matched_all[best], to_object(truth[k][pixels])
+        turned = true @ turn[:3, :3].T
+        nearest = np.minimum(
+            np.linalg.norm(matched - true, axis=1), np.linalg.norm(matched - turned, axis=1)
+        )
+        hits.append(nearest < 0.1 * diameter)
+    assert metrics.symmetric_accuracy == pytest.approx(np.concatenate(hits).mean(), abs=2e-3)
+    assert metrics.symmetric_accuracy >= metrics.correspondence_accuracy
+    with pytest.raises(ValueError, match="symmetries"):
+        evaluate_stage2(model, held_out, cloud, diameter, symmetries=np.eye(4))
 
 
 def test_same_seed_same_model(stage1, views, surfaces):
