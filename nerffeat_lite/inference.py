@@ -88,9 +88,10 @@ class InferenceConfig:
             (`nerffeat_lite.rematch`); 0 turns it off (the paper's pipeline). On the gadget
             (`benchmarks/inference_variants.py [--seed 1] --variant "rematch_pool=0" --variant ""`,
             40 clean / 20 occluded views, both solves in object space) ADD with the mask head's
-            masks went 0.93 / 0.60 -> 0.97 / 0.70 on notebook 04's model (seed 0) and
-            0.72 / 0.45 -> 0.70 / 0.50 on seed 1's; with the dataset's masks 0.90 / 0.50 ->
-            0.97 / 0.55 and 0.80 / 0.65 -> 0.75 / 0.75; 3.5-5 ms per image. Earlier, with
+            masks went, on four stage-2 models (seeds 0 and 1 before and after the 2026-12-18
+            jitter change), 0.93 / 0.60 -> 0.97 / 0.70, 0.72 / 0.45 -> 0.70 / 0.50,
+            0.95 / 0.70 -> 0.93 / 0.60 (notebook 04's) and 0.80 / 0.60 -> 0.82 / 0.55: a wash
+            since both solves are in object space; 3.5-5 ms per image. Earlier, with
             Levenberg-Marquardt solves: a pool of 8 or of 32 with looser first rounds
             (8, 5, 3, 3 px) did worse than 16; paying for the step with one mask refinement fewer
             lost occluded views (0.40 -> 0.20).
@@ -101,10 +102,12 @@ class InferenceConfig:
             (`nerffeat_lite.rematch`) instead of Levenberg-Marquardt on the reprojection error.
             Side by side (same command, ``--variant "pnp.refine_error='reprojection',
             rematch_object_space=False"`` for the reprojection solves in PnP and re-matching):
-            ADD with the mask head's masks 0.93 / 0.40 -> 0.97 / 0.70 (seed 0) and
-            0.55 / 0.50 -> 0.70 / 0.50 (seed 1), dataset masks 0.93 / 0.50 -> 0.97 / 0.55 and
-            0.62 / 0.65 -> 0.75 / 0.75; the clean views' median depth error +5.2 -> +0.8 mm
-            and +9.2 -> +4.7 mm.
+            ADD with the mask head's masks, the same four models, 0.93 / 0.40 -> 0.97 / 0.70,
+            0.55 / 0.50 -> 0.70 / 0.50, 0.90 / 0.45 -> 0.93 / 0.60 and 0.65 / 0.70 ->
+            0.82 / 0.55; the clean views' median depth error +5.2 -> +0.8, +9.2 -> +4.7,
+            +4.8 -> +1.2 and +7.3 -> +3.4 mm. On the ring and the brick (2026-12-17 models)
+            ADD-S fell 0.40 -> 0.28 and 0.07 -> 0.03: their mixed-configuration matches pull
+            the object-space solve towards the camera.
         silhouette_range: largest relative change of the object's distance that the
             silhouette correction (`nerffeat_lite.silhouette_depth`) may make to a PnP pose, in
             steps of about 1 %; 0 (the default) turns it off, as the paper's RGB pipeline. It

@@ -83,10 +83,11 @@ class PnPConfig:
       shrinks the object's apparent size and places it too far (the attenuation of regression
       with noisy regressors, about sigma^2 / s^2 for noise sigma over a spread s); the
       object-space error has the noise on its measured side (`tests/test_pnp.py` measures both
-      on noisy 3D points). On the gadget's real matches (notebook 04's model, 40 clean / 20
-      occluded test views, mask head's masks, without re-matching): ADD 0.75 / 0.45 with the
-      reprojection polish, 0.93 / 0.60 with the object-space one; the clean views' median depth
-      error +3.9 -> +0.6 mm. With re-matching, see `nerffeat_lite.inference.InferenceConfig`.
+      on noisy 3D points). On the gadget's real matches (the stage-2 model of 2026-12-17, 40
+      clean / 20 occluded test views, mask head's masks, without re-matching): ADD 0.75 / 0.45
+      with the reprojection polish, 0.93 / 0.60 with the object-space one; the clean views'
+      median depth error +3.9 -> +0.6 mm. With re-matching, see
+      `nerffeat_lite.inference.InferenceConfig` and notebook 04's side-by-side table.
     - ``local_optimisation=False``: at 400 matches (``--matches 400 --iterations 1000
       --thresholds 3 --local-optimisation on off``, 10 trials) both succeeded in every trial at
       0.5 px noise up to 85 % outliers, without it in 4-7 ms instead of 16-21 ms at 40-70 %;
