@@ -122,12 +122,14 @@ class AugmentConfig:
         jitter: its ``(brightness, contrast, saturation, hue)`` ranges: factors drawn from
             ``[1 - x, 1 + x]`` for the first three, a hue shift up to the last as a fraction of
             the colour circle (``0 <= x``, hue ``<= 0.5``). The default, brightness and contrast
-            0.2 only, is the paper's set (brightness, contrast, noise, blur). Measured with
-            `benchmarks/stage2.py --set "augment.jitter=(...)"` (one 1600-step run each, held-out
-            views): the gadget's accuracy / mask IoU and the brick's accuracy up to its
-            symmetries were 0.862 / 0.878 and 0.334 with (0.3, 0.3, 0.3, 0.05), 0.869 / 0.874
-            and 0.406 with (0.1, 0.1, 0.1, 0.02), 0.874 / 0.893 and 0.381 with the default, and
-            0.879 / 0.873 and 0.412 without jitter. The synthetic test views are lit as the
+            0.2 only, is the paper's set (brightness, contrast, noise, blur). One 1600-step run
+            each, held-out views (the default's brick figure by `benchmarks/stage2.py --object
+            brick`, 0.382; the others by a scratch run of the same training and metrics, which
+            `benchmarks/stage2.py --set "augment.jitter=(...)"` repeats): the gadget's accuracy /
+            mask IoU and the brick's accuracy up to its symmetries were 0.862 / 0.878 and
+            0.334 with (0.3, 0.3, 0.3, 0.05), 0.869 / 0.874 and 0.406 with (0.1, 0.1, 0.1,
+            0.02), 0.874 / 0.893 and 0.381 with the default, and 0.879 / 0.873 and 0.412
+            without jitter. The synthetic test views are lit as the
             training views, so jitter buys nothing here, and strong shifts cost: hue and
             saturation recolour the gadget's colour-coded texture, brightness and contrast the
             shading that is the texture-less brick's only cue. Real photographs need more.
