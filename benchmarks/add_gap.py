@@ -18,17 +18,13 @@ import argparse
 import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
+from trained import model_and_cloud
 
 from data_synth import make_object
 from nerffeat_lite.bop.models import load_models_info
-from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
 from nerffeat_lite.inference import PoseEstimator
 from nerffeat_lite.pose_eval import evaluate_poses
-from nerffeat_lite.stage2_artifacts import stage2_model
-from nerffeat_lite.stage2_eval import feature_cloud
-from nerffeat_lite.surface import surface_maps
-from nerffeat_lite.views import load_views
 
 
 def spread_scale(pixels: np.ndarray, projections: np.ndarray) -> float:
@@ -51,12 +47,8 @@ def main() -> None:
     parser.add_argument("--predicted-masks", action="store_true")
     args = parser.parse_args()
     config = preset("full")
-    root = synthetic_dataset(config.data)
     obj = make_object(args.object)
-    model, _ = stage2_model(root, obj.obj_id, config.stage1, config.stage2, seed=config.seed)
-    views = load_views(root, obj.obj_id, config.stage2.crop_size, segment=False)
-    surfaces = surface_maps(model.stage1, views, config.stage2.surface_samples)
-    cloud = feature_cloud(model, surfaces, config.inference.cloud_spacing)
+    root, _, model, cloud = model_and_cloud(config, args.object)
     estimator = PoseEstimator(model, cloud, config.inference)
     evaluation = evaluate_poses(
         estimator, root, obj.obj_id, gt_mask=not args.predicted_masks, progress=False

@@ -20,16 +20,11 @@ import dataclasses
 
 import numpy as np
 from overrides import apply_overrides
+from trained import model_and_cloud
 
-from data_synth import make_object
-from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
 from nerffeat_lite.inference import PoseEstimator
 from nerffeat_lite.pose_eval import evaluate_poses
-from nerffeat_lite.stage2_artifacts import stage2_model
-from nerffeat_lite.stage2_eval import feature_cloud
-from nerffeat_lite.surface import surface_maps
-from nerffeat_lite.views import load_views
 
 
 def split_assignments(text: str) -> list[str]:
@@ -58,12 +53,7 @@ def main() -> None:
         text or "(profile)": apply_overrides(config.inference, split_assignments(text), parser)
         for text in args.variant
     }
-    root = synthetic_dataset(config.data)
-    obj_id = make_object(args.object).obj_id
-    model, _ = stage2_model(root, obj_id, config.stage1, config.stage2, seed=config.seed)
-    views = load_views(root, obj_id, config.stage2.crop_size, segment=False)
-    surfaces = surface_maps(model.stage1, views, config.stage2.surface_samples)
-    cloud = feature_cloud(model, surfaces, config.inference.cloud_spacing)
+    root, obj_id, model, cloud = model_and_cloud(config, args.object)
     print(
         f"{args.object}, seed {config.seed}: {len(cloud.points)} cloud points; recalls clean / "
         "occluded; median depth error (mm, + too far) of the clean views"

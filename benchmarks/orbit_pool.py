@@ -21,16 +21,11 @@ import dataclasses
 import cv2
 import numpy as np
 from symmetry_axis import feature_twins, fit_axis
+from trained import model_and_cloud
 
-from data_synth import make_object
-from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
 from nerffeat_lite.inference import PoseEstimator, object_points
 from nerffeat_lite.pose_eval import evaluate_poses
-from nerffeat_lite.stage2_artifacts import stage2_model
-from nerffeat_lite.stage2_eval import feature_cloud
-from nerffeat_lite.surface import surface_maps
-from nerffeat_lite.views import load_views
 
 
 def orbit(points: np.ndarray, axis: np.ndarray, on_axis: np.ndarray, count: int) -> np.ndarray:
@@ -69,12 +64,7 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=10000)
     args = parser.parse_args()
     config = preset("full")
-    root = synthetic_dataset(config.data)
-    obj_id = make_object(args.object).obj_id
-    model, _ = stage2_model(root, obj_id, config.stage1, config.stage2, seed=config.seed)
-    views = load_views(root, obj_id, config.stage2.crop_size, segment=False)
-    surfaces = surface_maps(model.stage1, views, config.stage2.surface_samples)
-    cloud = feature_cloud(model, surfaces, config.inference.cloud_spacing)
+    root, obj_id, model, cloud = model_and_cloud(config, args.object)
     points = object_points(model.stage1, cloud.points)
     axis, on_axis, singular = fit_axis(*feature_twins(points, cloud.features.numpy(), 0.3, 0.5))
     print(f"{args.object}: axis {np.round(axis, 3).tolist()}, singular values {singular.round(2)}")

@@ -18,16 +18,11 @@ and how well the twins agree in radius about and height along the axis (mm). Ass
 import argparse
 
 import numpy as np
+from trained import model_and_cloud
 
-from data_synth import make_object
 from nerffeat_lite.bop import load_models_info
-from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
 from nerffeat_lite.inference import object_points
-from nerffeat_lite.stage2_artifacts import stage2_model
-from nerffeat_lite.stage2_eval import feature_cloud
-from nerffeat_lite.surface import surface_maps
-from nerffeat_lite.views import load_views
 
 
 def feature_twins(points: np.ndarray, features: np.ndarray, far: float, keep: float):
@@ -60,14 +55,9 @@ def main() -> None:
     parser.add_argument("--keep", type=float, default=0.5)
     args = parser.parse_args()
     config = preset("full")
-    root = synthetic_dataset(config.data)
-    infos = load_models_info(root)
     for name in args.objects:
-        obj_id = make_object(name).obj_id
-        model, _ = stage2_model(root, obj_id, config.stage1, config.stage2, seed=config.seed)
-        views = load_views(root, obj_id, config.stage2.crop_size, segment=False)
-        surfaces = surface_maps(model.stage1, views, config.stage2.surface_samples)
-        cloud = feature_cloud(model, surfaces, config.inference.cloud_spacing)
+        root, obj_id, model, cloud = model_and_cloud(config, name)
+        infos = load_models_info(root)
         points = object_points(model.stage1, cloud.points)
         a, b = feature_twins(points, cloud.features.numpy(), args.far, args.keep)
         axis, on_axis, singular = fit_axis(a, b)
