@@ -24,6 +24,15 @@
    kept pixel (at most ``rematch_pixels``) re-chooses, among its ``rematch_pool`` best cloud
    matches, the point nearest its reprojection under the PnP pose, and the pose is refined on the
    pixels whose choice agrees (rounds of SQPnP's object-space solve).
+
+**A symmetry found in the cloud** (``symmetry``, an addition to the paper): when the estimator is
+built, `nerffeat_lite.cloud_symmetry` looks for rotations about one axis that map the feature
+cloud onto itself (no symmetry labels: a symmetric object's field gives symmetric points the same
+feature). When it finds some, each kept pixel is paired for PnP-RANSAC with the copies of its best
+match under them (all the turns of a discrete symmetry, ``symmetry_copies`` evenly spaced ones of a
+continuous one; ``candidates`` is then unused) and RANSAC runs ``symmetry_iterations``, since most
+pairs are outliers; re-matching chooses among the copies of each pixel's ``symmetry_pool`` best
+matches, so the pixels of one image settle on one configuration. Without a symmetry nothing changes.
 6. **Silhouette distance**, optional (``silhouette_range`` > 0; an addition to the paper): the
    NeRF's silhouette is rendered at the PnP pose and the object moved along its viewing ray to
    where that silhouette fits the crop's mask best (`nerffeat_lite.silhouette_depth`).
@@ -43,6 +52,7 @@ import numpy as np
 import torch
 
 from nerffeat_lite.cameras import invert_pose
+from nerffeat_lite.cloud_symmetry import CloudSymmetry, SymmetrySearch, find_cloud_symmetry
 from nerffeat_lite.crops import SquareCrop, crop_image, crop_mask, square_crop_around_mask
 from nerffeat_lite.matching import best_matches
 from nerffeat_lite.pnp import PnPConfig, PnPResult, solve_pnp
@@ -119,6 +129,14 @@ class InferenceConfig:
         margin: crop side over the mask box's longer side (as in training).
         depth_samples: samples per ray of the NeRF renders at the estimated pose (the silhouette
             correction, the RGB-D depth).
+        symmetry: the search for a symmetry of the feature cloud
+            (`nerffeat_lite.cloud_symmetry.SymmetrySearch`; 1.3-1.9 s per estimator on 2 AMD
+            EPYC cores); None turns it off (the paper's pipeline).
+        symmetry_copies: copies of each kept pixel's best match paired with it for PnP under a
+            continuous symmetry (evenly spaced turns, the identity first).
+        symmetry_iterations: PnP-RANSAC iterations when a symmetry was found.
+        symmetry_pool: best matches per pixel whose copies under a found symmetry make its
+            re-matching pool (instead of ``rematch_pool`` matches).
         pnp: PnP-RANSAC settings.
     """
 
@@ -136,6 +154,10 @@ class InferenceConfig:
     silhouette_range: float = 0.0
     margin: float = 1.2
     depth_samples: int = 64
+    symmetry: SymmetrySearch | None = field(default_factory=SymmetrySearch)
+    symmetry_copies: int = 24
+    symmetry_iterations: int = 10000
+    symmetry_pool: int = 2
     pnp: PnPConfig = field(default_factory=PnPConfig)
 
     def __post_init__(self) -> None:
@@ -171,6 +193,13 @@ class InferenceConfig:
             raise ValueError(f"silhouette_range must be in [0, 1), got {self.silhouette_range}")
         if not 0.0 < self.mask_scale <= 1.0:
             raise ValueError(f"mask_scale must be in (0, 1], got {self.mask_scale}")
+        if self.symmetry is not None and not isinstance(self.symmetry, SymmetrySearch):
+            raise ValueError(f"symmetry must be a SymmetrySearch or None, got {self.symmetry!r}")
+        if self.symmetry_copies < 2 or self.symmetry_iterations < 1 or self.symmetry_pool < 1:
+            raise ValueError(
+                f"symmetry_copies must be >= 2, symmetry_iterations and symmetry_pool >= 1, got "
+                f"{self.symmetry_copies}, {self.symmetry_iterations} and {self.symmetry_pool}"
+            )
 
 
 @dataclass
@@ -245,7 +274,13 @@ class PoseEstimator:
         model: trained stage-2 model (with its stage 1).
         cloud: feature cloud (normalised frame), e.g. `nerffeat_lite.stage2_eval.feature_cloud`.
         config: settings.
+
+    Attributes:
+        symmetry: what the search for a symmetry of the cloud found (None when it is off or
+            the cloud has fewer than 8 points); `symmetric` says whether it found one.
     """
+
+    symmetry: CloudSymmetry | None = None
 
     def __init__(
         self, model: Stage2Model, cloud: FeatureCloud, config: InferenceConfig | None = None
@@ -258,7 +293,16 @@ class PoseEstimator:
         self._cloud_features_t = self.cloud_features.T.contiguous()  # (F, N): a faster matmul
         extent = np.ptp(self.cloud_points, axis=0) if len(self.cloud_points) else np.zeros(3)
         self._candidate_separation_mm = self.config.candidate_separation * np.linalg.norm(extent)
+        if self.config.symmetry is not None and len(self.cloud_points) >= 8:
+            self.symmetry = find_cloud_symmetry(
+                self.cloud_points, self.cloud_features.numpy(), self.config.symmetry
+            )
         model.cnn.eval()
+
+    @property
+    def symmetric(self) -> bool:
+        """Whether a symmetry of the cloud was found (and is used)."""
+        return self.symmetry is not None and self.symmetry.found
 
     @torch.no_grad()
     def _cnn(self, image: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
@@ -336,12 +380,17 @@ class PoseEstimator:
         pixels = torch.stack([cols, rows], dim=-1)[keep].double().numpy()
         points = points[keep.numpy()]
         kept_pixels, kept_features = pixels, features[rows, cols][keep]
-        if self.config.candidates > 1:
+        pnp = self.config.pnp
+        if self.symmetric:
+            pairs, points = self.symmetric_candidates(points)
+            pixels = pixels[pairs]
+            pnp = dataclasses.replace(pnp, iterations=self.config.symmetry_iterations)
+        elif self.config.candidates > 1:
             pairs, points = self.candidate_points(kept_features)
             pixels = pixels[pairs]
         seconds["matching"], clock = time.perf_counter() - clock, time.perf_counter()
         K_crop = crop.intrinsics(K)
-        result: PnPResult = solve_pnp(points, pixels, K_crop, self.config.pnp)
+        result: PnPResult = solve_pnp(points, pixels, K_crop, pnp)
         seconds["pnp"] = time.perf_counter() - clock
         if not result.success:
             return self._failure(mask, crop, (pixels, points, result.inliers), seconds, start)
@@ -462,19 +511,43 @@ class PoseEstimator:
         pixel, slot = torch.nonzero(taken, as_tuple=True)  # row-major: each pixel's best first
         return pixel.numpy(), self.cloud_points[order[pixel, slot].numpy()]
 
+    def symmetric_candidates(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each pixel's best match and its copies under the cloud's symmetry (`symmetric`
+        must hold): all the turns of a discrete one, ``config.symmetry_copies`` evenly spaced
+        turns of a continuous one.
+
+        Args:
+            points: ``(M, 3)`` the kept pixels' best matches (object frame, mm).
+
+        Returns:
+            ``(M * S,)`` int64 pixel index of each pair (each pixel's S pairs together, the
+            match itself first) and ``(M * S, 3)`` the paired points (mm).
+        """
+        turns = self.symmetry.turns_deg
+        if self.symmetry.continuous:
+            every = np.linspace(0, len(turns), self.config.symmetry_copies, endpoint=False)
+            turns = turns[every.astype(np.int64)]
+        copies = dataclasses.replace(self.symmetry, turns_deg=turns).copies(points)
+        return np.repeat(np.arange(len(points)), len(turns)), copies.reshape(-1, 3)
+
     def match_pool(self, features: torch.Tensor, k: int) -> np.ndarray:
         """``(M, k, 3)`` each pixel's ``k`` best-matching cloud points (object frame, mm), best
-        first (fewer when the cloud is smaller).
+        first (fewer when the cloud is smaller). With a symmetry of the cloud (`symmetric`), the
+        copies of each pixel's best ``config.symmetry_pool`` matches under its S turns instead:
+        ``(M, S * symmetry_pool, 3)``, each match's copies together.
 
         Args:
             features: ``(M, F)`` CNN features of the pixels.
-            k: matches per pixel.
+            k: matches per pixel (unused with a symmetry).
         """
+        if self.symmetric:
+            k = self.config.symmetry_pool
         k = min(k, len(self.cloud_points))
         if len(features) == 0 or k == 0:
             return np.zeros((len(features), 0, 3))
         best = (features.float() @ self._cloud_features_t).topk(k, dim=1).indices
-        return self.cloud_points[best.numpy()]
+        pool = self.cloud_points[best.numpy()]
+        return self.symmetry.copies(pool).reshape(len(pool), -1, 3) if self.symmetric else pool
 
     def rematched(
         self, pose: np.ndarray, pixels: np.ndarray, features: torch.Tensor, K_crop: np.ndarray
