@@ -73,6 +73,8 @@ class AblationRow:
         candidates: inference only, cloud points paired with each pixel
             (`nerffeat_lite.inference.InferenceConfig.candidates`; 1: the paper's naive PnP).
         pnp_iterations: inference only, most RANSAC iterations; None keeps the profile's.
+        cloud_symmetry: inference only, whether a symmetry found in the feature cloud is used
+            (`nerffeat_lite.inference.InferenceConfig.symmetry`; False: the paper's pipeline).
     """
 
     object: str = "gadget"
@@ -84,6 +86,7 @@ class AblationRow:
     stages: int = 2
     candidates: int = 1
     pnp_iterations: int | None = None
+    cloud_symmetry: bool = True
 
     def __post_init__(self) -> None:
         make_object(self.object)  # raises for an unknown name
@@ -101,6 +104,8 @@ class AblationRow:
             raise ValueError(f"candidates must be 1, or more for NeRF-Feat, got {self.candidates}")
         if self.pnp_iterations is not None and self.pnp_iterations < 1:
             raise ValueError(f"pnp_iterations must be >= 1 or None, got {self.pnp_iterations}")
+        if not isinstance(self.cloud_symmetry, bool):
+            raise ValueError(f"cloud_symmetry must be a bool, got {self.cloud_symmetry!r}")
 
     @property
     def is_pipeline(self) -> bool:
@@ -130,6 +135,8 @@ class AblationRow:
             parts.append(f"{self.candidates} candidates")
         if self.pnp_iterations is not None:
             parts.append(f"{self.pnp_iterations} PnP iterations")
+        if not self.cloud_symmetry:
+            parts.append("no cloud symmetry")
         return ", ".join(parts)
 
     def inference(self, config: InferenceConfig) -> InferenceConfig:
@@ -137,7 +144,8 @@ class AblationRow:
         pnp = config.pnp
         if self.pnp_iterations is not None:
             pnp = dataclasses.replace(pnp, iterations=self.pnp_iterations)
-        return dataclasses.replace(config, candidates=self.candidates, pnp=pnp)
+        symmetry = config.symmetry if self.cloud_symmetry else None
+        return dataclasses.replace(config, candidates=self.candidates, pnp=pnp, symmetry=symmetry)
 
 
 def evenly_spaced(total: int, count: int) -> list[int]:

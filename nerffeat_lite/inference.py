@@ -221,6 +221,9 @@ class PosePrediction:
         crop_mask: ``(size, size)`` bool, the crop pixels taken as the object (the matched pixels
             are drawn from them, the RGB-D correction reads the sensor depth there); None when no
             crop was made.
+        best_pairs: ``(K,)`` int64 indices of the pairs that hold each kept pixel's best match
+            (with several pairs per pixel: ``candidates`` > 1 or a symmetry's copies); None when
+            every pair is one.
     """
 
     success: bool
@@ -234,6 +237,21 @@ class PosePrediction:
     depth_shift_mm: float
     seconds: dict[str, float]
     crop_mask: np.ndarray | None = None
+    best_pairs: np.ndarray | None = None
+
+    def best_matches_only(self) -> PosePrediction:
+        """This prediction with only each kept pixel's best match in ``pixels`` and ``points``
+        (what the CNN matched, before PnP's extra pairs); ``inliers`` emptied when pairs were
+        dropped (they index the pairs)."""
+        if self.best_pairs is None:
+            return self
+        return dataclasses.replace(
+            self,
+            pixels=self.pixels[self.best_pairs],
+            points=self.points[self.best_pairs],
+            inliers=np.zeros(0, dtype=np.int64),
+            best_pairs=None,
+        )
 
 
 def object_points(stage1: Stage1Model, normalised: torch.Tensor) -> np.ndarray:
@@ -380,20 +398,22 @@ class PoseEstimator:
         pixels = torch.stack([cols, rows], dim=-1)[keep].double().numpy()
         points = points[keep.numpy()]
         kept_pixels, kept_features = pixels, features[rows, cols][keep]
-        pnp = self.config.pnp
-        if self.symmetric:
-            pairs, points = self.symmetric_candidates(points)
+        pnp, best_pairs = self.config.pnp, None
+        if self.symmetric or self.config.candidates > 1:
+            if self.symmetric:
+                pairs, points = self.symmetric_candidates(points)
+                pnp = dataclasses.replace(pnp, iterations=self.config.symmetry_iterations)
+            else:
+                pairs, points = self.candidate_points(kept_features)
             pixels = pixels[pairs]
-            pnp = dataclasses.replace(pnp, iterations=self.config.symmetry_iterations)
-        elif self.config.candidates > 1:
-            pairs, points = self.candidate_points(kept_features)
-            pixels = pixels[pairs]
+            best_pairs = np.unique(pairs, return_index=True)[1]  # each pixel's pairs: best first
         seconds["matching"], clock = time.perf_counter() - clock, time.perf_counter()
         K_crop = crop.intrinsics(K)
         result: PnPResult = solve_pnp(points, pixels, K_crop, pnp)
         seconds["pnp"] = time.perf_counter() - clock
         if not result.success:
-            return self._failure(mask, crop, (pixels, points, result.inliers), seconds, start)
+            failure = self._failure(mask, crop, (pixels, points, result.inliers), seconds, start)
+            return dataclasses.replace(failure, best_pairs=best_pairs)
         pose, clock = result.pose.copy(), time.perf_counter()
         if self.config.rematch_pool > 0:
             pose = self.rematched(pose, kept_pixels, kept_features, K_crop)
@@ -415,6 +435,7 @@ class PoseEstimator:
             0.0,
             seconds,
             pixels_mask.numpy(),
+            best_pairs,
         )
         return prediction if depth_mm is None else self.depth_corrected(prediction, K, depth_mm)
 

@@ -148,7 +148,7 @@ def evaluation_consistency(
     symmetries = symmetry_transforms(info, max_step_rad)
     results = []
     for k in evaluation.part(part):
-        frame, prediction = evaluation.frames[k], evaluation.predictions[k]
+        frame, prediction = evaluation.frames[k], evaluation.predictions[k].best_matches_only()
         true, known = true_object_points(
             prediction, load_depth(frame.depth_path, frame.depth_scale), frame.K, frame.T_m2c
         )

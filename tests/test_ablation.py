@@ -46,6 +46,7 @@ def test_rows_validate_and_label():
         {"candidates": 0},
         {"candidates": 3, "method": "regression"},
         {"pnp_iterations": 0},
+        {"cloud_symmetry": 0},
     )
     for bad in bad_rows:
         with pytest.raises(ValueError):
@@ -61,6 +62,9 @@ def test_inference_only_rows_keep_the_pipelines_training():
     assert changed.candidates == 6 and changed.pnp.iterations == 5000
     assert dataclasses.replace(changed, candidates=1, pnp=base.pnp) == base
     assert AblationRow().inference(base) == base
+    plain = AblationRow(object="ring", cloud_symmetry=False)
+    assert plain.is_pipeline and plain.label() == "ring, no cloud symmetry"
+    assert plain.inference(base) == dataclasses.replace(base, symmetry=None)
 
 
 def test_training_views_follow_the_row(series):

@@ -1,3 +1,5 @@
+import dataclasses
+
 import cv2
 import numpy as np
 import pytest
@@ -11,6 +13,7 @@ from nerffeat_lite.fields.siren import SirenField
 from nerffeat_lite.inference import (
     InferenceConfig,
     PoseEstimator,
+    PosePrediction,
     _uncrop_mask,
     largest_component,
 )
@@ -107,6 +110,11 @@ def test_bad_inputs_are_named():
         InferenceConfig(rematch_thresholds_px=(3.0, -1.0))
     with pytest.raises(ValueError, match="rematch_thresholds_px"):
         InferenceConfig(rematch_thresholds_px=(float("inf"),))
+    with pytest.raises(ValueError, match="symmetry must"):
+        InferenceConfig(symmetry=True)
+    for name, value in (("symmetry_copies", 1), ("symmetry_iterations", 0), ("symmetry_pool", 0)):
+        with pytest.raises(ValueError, match=name):
+            InferenceConfig(**{name: value})
 
 
 def _flat_estimator(config: InferenceConfig) -> PoseEstimator:
@@ -321,3 +329,88 @@ def test_the_silhouette_correction_moves_a_misplaced_box_back_to_its_distance():
         corrected = estimator.silhouette_corrected(misplaced, crop, K_crop, mask)
         np.testing.assert_allclose(corrected[:3, :3], pose[:3, :3])
         np.testing.assert_allclose(corrected[:3, 3], pose[:3, 3], rtol=0.015)
+
+
+def _box_with_half_turn_features() -> tuple[np.ndarray, torch.Tensor]:
+    """Surface points of a 90 x 60 x 40 mm box (~4 mm grid) and features that a half turn about
+    z leaves unchanged (functions of x^2, y^2, xy and z), no other rotation about z."""
+    half = np.array([45.0, 30.0, 20.0])
+    faces = []
+    for axis in range(3):
+        others = [a for a in range(3) if a != axis]
+        u, v = np.meshgrid(*(np.linspace(-half[a], half[a], 1 + int(half[a] // 2)) for a in others))
+        for sign in (-1.0, 1.0):
+            face = np.zeros((u.size, 3))
+            face[:, others[0]], face[:, others[1]], face[:, axis] = (
+                u.ravel(),
+                v.ravel(),
+                sign * half[axis],
+            )
+            faces.append(face)
+    points = np.unique(np.concatenate(faces).round(6), axis=0)
+    x, y, z = points.T
+    weights = np.random.default_rng(0).normal(size=(4, 12))
+    coordinates = np.stack([x * x / 1000, y * y / 1000, x * y / 1000, z / 20], axis=1)
+    return points, torch.from_numpy(np.cos(coordinates @ weights + 0.5)).float()
+
+
+def test_a_symmetry_found_in_the_cloud_gives_pnp_each_matchs_copies():
+    # The best matches of the left half of the image are the half-turned copies of the true
+    # points (as a symmetric object's CNN may give): alone they explain half of the pixels; with
+    # each match's copies under the found half turn PnP explains all of them.
+    points, features = _box_with_half_turn_features()
+    estimator = _cloud_estimator(points, features)
+    assert estimator.symmetric and not estimator.symmetry.continuous
+    np.testing.assert_allclose(estimator.symmetry.turns_deg, [0.0, 180.0])
+    pose = np.eye(4)
+    pose[:3, :3] = cv2.Rodrigues(np.array([0.3, -0.4, 0.2]))[0]
+    pose[:3, 3] = [5.0, -10.0, 400.0]
+    K = np.array([[300.0, 0, 80], [0, 300.0, 60], [0, 0, 1]])
+    image = (points @ pose[:3, :3].T + pose[:3, 3]) @ K.T
+    pixels = image[:, :2] / image[:, 2:]
+    left = pixels[:, 0] < np.median(pixels[:, 0])
+    best = np.where(left[:, None], points * [-1.0, -1.0, 1.0], points)
+    assert len(solve_pnp(best, pixels, K).inliers) < 0.6 * len(points)
+    pixel, paired = estimator.symmetric_candidates(best)
+    np.testing.assert_array_equal(pixel, np.repeat(np.arange(len(points)), 2))
+    np.testing.assert_allclose(paired[::2], best)
+    both = solve_pnp(paired, pixels[pixel], K)
+    assert len(both.inliers) >= 0.99 * len(points)
+    found = min(
+        (pose, pose @ np.diag([-1.0, -1.0, 1.0, 1.0])), key=lambda p: np.abs(both.pose - p).sum()
+    )
+    np.testing.assert_allclose(both.pose[:3, :3], found[:3, :3], atol=1e-3)
+    np.testing.assert_allclose(both.pose[:3, 3], found[:3, 3], atol=0.5)
+    # Re-matching chooses among the copies of each pixel's best symmetry_pool matches.
+    assert estimator.match_pool(features[:5], 16).shape == (5, 2 * 2, 3)
+
+
+def test_a_continuous_symmetry_gives_evenly_spaced_copies_and_none_turns_the_search_off():
+    points, features = _box_with_half_turn_features()
+    assert _cloud_estimator(points, features, symmetry=None).symmetry is None
+    estimator = _cloud_estimator(points, features, symmetry_copies=4)
+    estimator.symmetry = dataclasses.replace(
+        estimator.symmetry,
+        axis=np.array([0.0, 0.0, 1.0]),
+        centre=np.zeros(3),
+        continuous=True,
+        turns_deg=np.arange(0.0, 360.0, 5.0),
+    )
+    pixel, paired = estimator.symmetric_candidates(np.array([[10.0, 0.0, 3.0]]))
+    np.testing.assert_array_equal(pixel, [0, 0, 0, 0])
+    expected = [[10.0, 0.0, 3.0], [0.0, 10.0, 3.0], [-10.0, 0.0, 3.0], [0.0, -10.0, 3.0]]
+    np.testing.assert_allclose(paired, expected, atol=1e-9)
+
+
+def test_best_matches_only_keeps_each_pixels_best_pair():
+    pixels = np.array([[1.0, 1.0], [1.0, 1.0], [2.0, 5.0], [2.0, 5.0]])
+    points = np.arange(12.0).reshape(4, 3)
+    prediction = PosePrediction(
+        True, np.eye(4), 4.0, None, np.ones((4, 4), bool), pixels, points, np.arange(4), 0.0, {}
+    )
+    assert prediction.best_matches_only() is prediction  # one pair per pixel already
+    paired = dataclasses.replace(prediction, best_pairs=np.array([0, 2]))
+    best = paired.best_matches_only()
+    np.testing.assert_array_equal(best.pixels, pixels[[0, 2]])
+    np.testing.assert_array_equal(best.points, points[[0, 2]])
+    assert len(best.inliers) == 0 and best.best_pairs is None
