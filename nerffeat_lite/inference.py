@@ -131,12 +131,31 @@ class InferenceConfig:
             correction, the RGB-D depth).
         symmetry: the search for a symmetry of the feature cloud
             (`nerffeat_lite.cloud_symmetry.SymmetrySearch`; 1.3-1.9 s per estimator on 2 AMD
-            EPYC cores); None turns it off (the paper's pipeline).
+            EPYC cores); None turns it off (the paper's pipeline). It finds none on the gadget
+            (whose results are then unchanged), the half turn of the brick and the ring's
+            continuous symmetry (`benchmarks/cloud_symmetry.py`). Side by side on the ring
+            (`benchmarks/inference_variants.py --object ring --variant "symmetry=None"
+            --variant ""`, 40 clean views, 2026-12-18 models), ADD-S with the mask head's /
+            the dataset's masks 0.28 / 0.47 -> 0.85 / 0.95 (0.72 / 0.85 without the
+            silhouette correction); on the brick, whose features are poor, 0.05 / 0.05 ->
+            0.03 / 0.03. Occluded views stay at 0.05-0.10.
         symmetry_copies: copies of each kept pixel's best match paired with it for PnP under a
-            continuous symmetry (evenly spaced turns, the identity first).
+            continuous symmetry (evenly spaced turns, the identity first). Most pairs are
+            outliers, and RANSAC must draw four consistent copies: on the ring, ADD-S (mask
+            head / dataset masks) went 0.72 / 0.70 with 3000 iterations, 0.85 / 0.93 with 5000,
+            0.85 / 0.95 with 10000 (~150 ms of PnP per image), 0.75 / 0.95 with 20000; 12 copies
+            0.75 / 0.88, 36 copies 0.90 / 0.88 (290 ms), 36 with 20000 iterations 0.93 / 0.93
+            (460 ms): the draws decide within about +-0.1, so the defaults are a middle
+            setting, not a tuned optimum.
         symmetry_iterations: PnP-RANSAC iterations when a symmetry was found.
         symmetry_pool: best matches per pixel whose copies under a found symmetry make its
-            re-matching pool (instead of ``rematch_pool`` matches).
+            re-matching pool (instead of ``rematch_pool`` matches); on the ring 1, 2 and 4 gave
+            ADD-S 0.65, 0.70 and 0.70 with the mask head's masks (before the silhouette
+            correction was added here).
+        symmetry_silhouette_range: ``silhouette_range`` when a symmetry was found. A symmetric
+            object's matches constrain its distance weakly (the ring's failures were placed
+            12-48 mm off), its silhouette does: on the ring 0 -> 0.15 gave ADD-S 0.72 / 0.85 ->
+            0.85 / 0.95, 0.3 the same as 0.15.
         pnp: PnP-RANSAC settings.
     """
 
@@ -158,6 +177,7 @@ class InferenceConfig:
     symmetry_copies: int = 24
     symmetry_iterations: int = 10000
     symmetry_pool: int = 2
+    symmetry_silhouette_range: float = 0.15
     pnp: PnPConfig = field(default_factory=PnPConfig)
 
     def __post_init__(self) -> None:
@@ -189,8 +209,9 @@ class InferenceConfig:
             raise ValueError(
                 f"candidate_separation must be in [0, 1), got {self.candidate_separation}"
             )
-        if not 0.0 <= self.silhouette_range < 1.0:
-            raise ValueError(f"silhouette_range must be in [0, 1), got {self.silhouette_range}")
+        for name in ("silhouette_range", "symmetry_silhouette_range"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ValueError(f"{name} must be in [0, 1), got {getattr(self, name)}")
         if not 0.0 < self.mask_scale <= 1.0:
             raise ValueError(f"mask_scale must be in (0, 1], got {self.mask_scale}")
         if self.symmetry is not None and not isinstance(self.symmetry, SymmetrySearch):
@@ -322,6 +343,14 @@ class PoseEstimator:
         """Whether a symmetry of the cloud was found (and is used)."""
         return self.symmetry is not None and self.symmetry.found
 
+    @property
+    def silhouette_range(self) -> float:
+        """The silhouette correction's range in use: ``config.symmetry_silhouette_range`` when
+        a symmetry was found, else ``config.silhouette_range``."""
+        if self.symmetric:
+            return self.config.symmetry_silhouette_range
+        return self.config.silhouette_range
+
     @torch.no_grad()
     def _cnn(self, image: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         """U-Net on an ``(H, W, 3)`` float image: ``features (H, W, F)``, ``logits (H, W)``."""
@@ -418,7 +447,7 @@ class PoseEstimator:
         if self.config.rematch_pool > 0:
             pose = self.rematched(pose, kept_pixels, kept_features, K_crop)
         seconds["rematch"], clock = time.perf_counter() - clock, time.perf_counter()
-        if self.config.silhouette_range > 0:
+        if self.silhouette_range > 0:
             pose = self.silhouette_corrected(pose, crop, K_crop, pixels_mask.numpy())
         seconds["silhouette"] = time.perf_counter() - clock
         seconds["depth"] = 0.0
@@ -632,7 +661,7 @@ class PoseEstimator:
     ) -> np.ndarray:
         """The pose moved along the ray through the object's origin to where the NeRF's
         silhouette fits the mask best (`nerffeat_lite.silhouette_depth`), within
-        ``config.silhouette_range`` of its distance; what `predict` applies when that is > 0.
+        `silhouette_range` of its distance; what `predict` applies when that is > 0.
 
         Args:
             pose: ``(4, 4)`` object-to-camera pose (mm), e.g. PnP's.
@@ -652,7 +681,7 @@ class PoseEstimator:
             silhouette,
             mask,
             (centre[0] / centre[2], centre[1] / centre[2]),
-            distance_factors(self.config.silhouette_range),
+            distance_factors(self.silhouette_range),
         )
         corrected = pose.copy()
         corrected[:3, 3] *= scale
