@@ -24,6 +24,11 @@
    kept pixel (at most ``rematch_pixels``) re-chooses, among its ``rematch_pool`` best cloud
    matches, the point nearest its reprojection under the PnP pose, and the pose is refined on the
    pixels whose choice agrees (rounds of SQPnP's object-space solve).
+6. **Silhouette distance**, optional (``silhouette_range`` > 0; an addition to the paper): the
+   NeRF's silhouette is rendered at the PnP pose and the object moved along its viewing ray to
+   where that silhouette fits the crop's mask best (`nerffeat_lite.silhouette_depth`).
+7. **RGB-D** (the paper's Ours(D)), optional: render the NeRF's depth at the estimated pose and
+   shift the translation along the camera's z axis by the median difference to the sensor depth.
 
 **A symmetry found in the cloud** (``symmetry``, an addition to the paper): when the estimator is
 built, `nerffeat_lite.cloud_symmetry` looks for rotations about one axis that map the feature
@@ -32,12 +37,8 @@ feature). When it finds some, each kept pixel is paired for PnP-RANSAC with the 
 match under them (all the turns of a discrete symmetry, ``symmetry_copies`` evenly spaced ones of a
 continuous one; ``candidates`` is then unused) and RANSAC runs ``symmetry_iterations``, since most
 pairs are outliers; re-matching chooses among the copies of each pixel's ``symmetry_pool`` best
-matches, so the pixels of one image settle on one configuration. Without a symmetry nothing changes.
-6. **Silhouette distance**, optional (``silhouette_range`` > 0; an addition to the paper): the
-   NeRF's silhouette is rendered at the PnP pose and the object moved along its viewing ray to
-   where that silhouette fits the crop's mask best (`nerffeat_lite.silhouette_depth`).
-7. **RGB-D** (the paper's Ours(D)), optional: render the NeRF's depth at the estimated pose and
-   shift the translation along the camera's z axis by the median difference to the sensor depth.
+matches, so the pixels of one image settle on one configuration; the silhouette correction
+(step 6) runs with ``symmetry_silhouette_range``. Without a symmetry nothing changes.
 """
 
 from __future__ import annotations

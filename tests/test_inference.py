@@ -396,6 +396,8 @@ def test_a_continuous_symmetry_gives_evenly_spaced_copies_and_none_turns_the_sea
         continuous=True,
         turns_deg=np.arange(0.0, 360.0, 5.0),
     )
+    assert estimator.silhouette_range == estimator.config.symmetry_silhouette_range > 0
+    assert _cloud_estimator(points, features, symmetry=None).silhouette_range == 0.0
     pixel, paired = estimator.symmetric_candidates(np.array([[10.0, 0.0, 3.0]]))
     np.testing.assert_array_equal(pixel, [0, 0, 0, 0])
     expected = [[10.0, 0.0, 3.0], [0.0, 10.0, 3.0], [-10.0, 0.0, 3.0], [0.0, -10.0, 3.0]]
