@@ -48,7 +48,7 @@ class SymmetrySearch:
         agree: least feature cosine for a moved point to count as landing on itself.
         accept: least score of a symmetric rotation. On the series' trained clouds
             (`benchmarks/cloud_symmetry.py`), away from the identity's neighbours the gadget
-            scores at most 0.07, the brick 0.38 at its 180-degree turn, the ring 0.77 or more
+            scores at most 0.07, the brick 0.59 at its 180-degree turn, the ring 0.78 or more
             at every angle.
         orbit: rotations sampled for a continuous symmetry (the identity included).
         max_points: most cloud points searched (the twins' cost grows with their square).

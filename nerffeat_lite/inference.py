@@ -131,7 +131,7 @@ class InferenceConfig:
         depth_samples: samples per ray of the NeRF renders at the estimated pose (the silhouette
             correction, the RGB-D depth).
         symmetry: the search for a symmetry of the feature cloud
-            (`nerffeat_lite.cloud_symmetry.SymmetrySearch`; 1.3-1.9 s per estimator on 2 AMD
+            (`nerffeat_lite.cloud_symmetry.SymmetrySearch`; 1.3-2 s per estimator on 2 AMD
             EPYC cores); None turns it off (the paper's pipeline). It finds none on the gadget
             (whose results are then unchanged), the half turn of the brick and the ring's
             continuous symmetry (`benchmarks/cloud_symmetry.py`). Side by side on the ring
