@@ -138,7 +138,8 @@ class InferenceConfig:
             (`benchmarks/inference_variants.py --object ring --variant "symmetry=None"
             --variant ""`, 40 clean views, 2026-12-18 models), ADD-S with the mask head's /
             the dataset's masks 0.28 / 0.47 -> 0.85 / 0.95 (0.72 / 0.85 without the
-            silhouette correction); on the brick, whose features are poor, 0.05 / 0.05 ->
+            silhouette correction), on seed 1's models (``--seed 1``) 0.35 / 0.38 ->
+            0.75 / 0.72 (0.78 / 0.80 with 36 copies and 20000 iterations); on the brick, whose features are poor, 0.05 / 0.05 ->
             0.03 / 0.03. Occluded views stay at 0.05-0.10.
         symmetry_copies: copies of each kept pixel's best match paired with it for PnP under a
             continuous symmetry (evenly spaced turns, the identity first). Most pairs are
@@ -147,7 +148,9 @@ class InferenceConfig:
             0.85 / 0.95 with 10000 (~150 ms of PnP per image), 0.75 / 0.95 with 20000; 12 copies
             0.75 / 0.88, 36 copies 0.90 / 0.88 (290 ms), 36 with 20000 iterations 0.93 / 0.93
             (460 ms): the draws decide within about +-0.1, so the defaults are a middle
-            setting, not a tuned optimum.
+            setting, not a tuned optimum. Pairing fewer pixels to afford 20000 iterations did
+            worse: 160 or 120 evenly spread ones (36 copies) 0.82 / 0.78 and 0.57 / 0.62, the
+            120 best-scoring ones 0.03 / 0.00 (they cluster on one part of the ring).
         symmetry_iterations: PnP-RANSAC iterations when a symmetry was found.
         symmetry_pool: best matches per pixel whose copies under a found symmetry make its
             re-matching pool (instead of ``rematch_pool`` matches); on the ring 1, 2 and 4 gave
