@@ -139,8 +139,9 @@ class InferenceConfig:
             --variant ""`, 40 clean views, 2026-12-18 models), ADD-S with the mask head's /
             the dataset's masks 0.28 / 0.47 -> 0.85 / 0.95 (0.72 / 0.85 without the
             silhouette correction), on seed 1's models (``--seed 1``) 0.35 / 0.38 ->
-            0.75 / 0.72 (0.78 / 0.80 with 36 copies and 20000 iterations); on the brick, whose features are poor, 0.05 / 0.05 ->
-            0.03 / 0.03. Occluded views stay at 0.05-0.10.
+            0.75 / 0.72 (0.78 / 0.80 with 36 copies and 20000 iterations); on the brick,
+            whose features are poor, 0.05 / 0.05 -> 0.03 / 0.03. Occluded views stay at
+            0.05-0.10.
         symmetry_copies: copies of each kept pixel's best match paired with it for PnP under a
             continuous symmetry (evenly spaced turns, the identity first). Most pairs are
             outliers, and RANSAC must draw four consistent copies: on the ring, ADD-S (mask
