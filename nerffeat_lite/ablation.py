@@ -68,6 +68,8 @@ class AblationRow:
             training mask (stage 1 and stage 2).
         mask_radius: the error's radius in pixels of the full image.
         batch_images: stage-2 images per step; None keeps the profile's.
+        steps: stage-2 training steps; None keeps the profile's. A row that changes only this
+            trains and caches its stage 2 as the pipeline does (`stage2_model`).
         stages: 2 (geometry first, then features with it frozen: the pipeline) or 1 (all
             trained together from scratch, `nerffeat_lite.one_stage`).
         candidates: inference only, cloud points paired with each pixel
@@ -83,6 +85,7 @@ class AblationRow:
     masks: str = "gt"
     mask_radius: int = 2
     batch_images: int | None = None
+    steps: int | None = None
     stages: int = 2
     candidates: int = 1
     pnp_iterations: int | None = None
@@ -98,6 +101,8 @@ class AblationRow:
             raise ValueError(f"train_views must be >= 2 or None, got {self.train_views}")
         if self.batch_images is not None and self.batch_images < 1:
             raise ValueError(f"batch_images must be >= 1 or None, got {self.batch_images}")
+        if self.steps is not None and (self.steps < 1 or self.method != "nerffeat"):
+            raise ValueError(f"steps must be >= 1 (NeRF-Feat only) or None, got {self.steps}")
         if self.stages not in (1, 2) or (self.stages == 1 and self.method != "nerffeat"):
             raise ValueError(f"stages must be 1 (NeRF-Feat only) or 2, got {self.stages}")
         if self.candidates < 1 or (self.candidates > 1 and self.method != "nerffeat"):
@@ -115,6 +120,7 @@ class AblationRow:
             and self.train_views is None
             and self.masks == "gt"
             and self.batch_images is None
+            and self.steps is None
             and self.stages == 2
         )
 
@@ -129,6 +135,8 @@ class AblationRow:
             parts.append(f"{self.masks} masks ({self.mask_radius} px)")
         if self.batch_images is not None:
             parts.append(f"batch {self.batch_images}")
+        if self.steps is not None:
+            parts.append(f"{self.steps} steps")
         if self.stages == 1:
             parts.append("one stage")
         if self.candidates > 1:
@@ -201,6 +209,8 @@ def _train(row: AblationRow, config: SeriesConfig, root: Path, obj_id: int, prog
     stage2_config = config.stage2
     if row.batch_images is not None:
         stage2_config = dataclasses.replace(stage2_config, batch_images=row.batch_images)
+    if row.steps is not None:
+        stage2_config = dataclasses.replace(stage2_config, steps=row.steps)
     views = _training_views(root, obj_id, row, stage2_config.crop_size, False, seed)
     surfaces = None
     if row.stages == 1:
@@ -210,7 +220,7 @@ def _train(row: AblationRow, config: SeriesConfig, root: Path, obj_id: int, prog
         )
         # One joint run: its time is counted once, as stage 2's.
         seconds = {"stage1": 0.0, "stage2": model.history[-1]["seconds"]}
-    elif row.is_pipeline:
+    elif dataclasses.replace(row, steps=None).is_pipeline:  # the pipeline, maybe longer
         model, _ = stage2_model(root, obj_id, config.stage1, stage2_config, seed, progress)
         seconds = {
             "stage1": model.stage1.history[-1]["seconds"],
@@ -281,9 +291,10 @@ def _uses_pipeline_data(row: AblationRow) -> bool:
 
 
 def _relative_cost(row: AblationRow) -> int:
-    """Rough training cost: 3 for a one-stage row (quick profile: 113 s), 2 for a row that
-    refits stage 1 (~95 s), 1 for one that reuses the cached stage 1 (~60 s)."""
-    if row.stages == 1:
+    """Rough training cost: 3 for a one-stage row (quick profile: 113 s) or one with more
+    stage-2 steps, 2 for a row that refits stage 1 (~95 s), 1 for one that reuses the cached
+    stage 1 (~60 s)."""
+    if row.stages == 1 or row.steps is not None:
         return 3
     return 1 if _uses_pipeline_data(row) else 2
 

@@ -36,6 +36,8 @@ def test_rows_validate_and_label():
     row = AblationRow(train_views=12, masks="eroded")
     assert not row.is_pipeline
     assert row.label() == "gadget, 12 views, eroded masks (2 px)"
+    longer = AblationRow(object="brick", steps=3200)
+    assert not longer.is_pipeline and longer.label() == "brick, 3200 steps"
     bad_rows = (
         {"method": "dino"},
         {"masks": "sam"},
@@ -47,6 +49,8 @@ def test_rows_validate_and_label():
         {"candidates": 3, "method": "regression"},
         {"pnp_iterations": 0},
         {"cloud_symmetry": 0},
+        {"steps": 0},
+        {"steps": 100, "method": "regression"},
     )
     for bad in bad_rows:
         with pytest.raises(ValueError):
