@@ -1,17 +1,11 @@
 import cv2
 import numpy as np
 import pytest
+from synthetic_clouds import box_surface, half_turn_features, smooth_features
 
 from nerffeat_lite.cloud_symmetry import SymmetrySearch, find_cloud_symmetry, symmetry_axis
 
 SPACING_MM = 3.0
-
-
-def _features(coordinates: np.ndarray, seed: int = 0) -> np.ndarray:
-    """``(N, C)`` -> ``(N, 12)`` smooth random features of the given per-point coordinates."""
-    rng = np.random.default_rng(seed)
-    weights = rng.normal(0.0, 1.0, (coordinates.shape[1], 12))
-    return np.cos(coordinates @ weights + rng.uniform(0, 2 * np.pi, 12))
 
 
 def _annulus() -> tuple[np.ndarray, np.ndarray]:
@@ -29,24 +23,7 @@ def _annulus() -> tuple[np.ndarray, np.ndarray]:
             ring = np.stack([radius * np.cos(angles), radius * np.sin(angles)], axis=1)
             points.append(np.column_stack([ring, np.full(len(angles), height)]))
             coordinates.append(np.tile([radius / 20, height / 20, face], (len(angles), 1)))
-    return np.concatenate(points), _features(np.concatenate(coordinates))
-
-
-def _box_points() -> np.ndarray:
-    """Surface points of a 90 x 60 x 40 mm box centred at the origin on a ~3 mm grid."""
-    half = np.array([45.0, 30.0, 20.0])
-    points = []
-    for axis in range(3):
-        others = [a for a in range(3) if a != axis]
-        u, v = np.meshgrid(
-            *(np.arange(-half[a], half[a] + 0.1, SPACING_MM) for a in others), indexing="ij"
-        )
-        for sign in (-1.0, 1.0):
-            face = np.zeros((u.size, 3))
-            face[:, others[0]], face[:, others[1]] = u.ravel(), v.ravel()
-            face[:, axis] = sign * half[axis]
-            points.append(face)
-    return np.unique(np.concatenate(points).round(6), axis=0)
+    return np.concatenate(points), smooth_features(np.concatenate(coordinates))
 
 
 def _moved(points: np.ndarray, rotation: np.ndarray, shift: np.ndarray) -> np.ndarray:
@@ -70,11 +47,8 @@ def test_a_hollow_cylinders_axis_and_continuous_symmetry_are_found():
 
 
 def test_a_box_with_features_symmetric_under_a_half_turn_gives_that_turn_only():
-    # x^2, y^2, xy and z are unchanged by the half turn about z, not by any other rotation of
-    # this box about z (x^2 and y^2 swap under a quarter turn).
-    points = _box_points()
-    x, y, z = points.T
-    features = _features(np.stack([x * x / 1000, y * y / 1000, x * y / 1000, z / 20], axis=1))
+    points = box_surface()
+    features = half_turn_features(points)
     found = find_cloud_symmetry(_moved(points, TILT, SHIFT), features)
     assert abs(abs(found.axis @ TILT[:, 2]) - 1.0) < 1e-3
     assert not found.continuous
@@ -86,8 +60,8 @@ def test_a_box_with_features_symmetric_under_a_half_turn_gives_that_turn_only():
 
 
 def test_an_asymmetric_cloud_has_no_symmetry():
-    points = _box_points()
-    found = find_cloud_symmetry(points, _features(points / 20))
+    points = box_surface()
+    found = find_cloud_symmetry(points, smooth_features(points / 20))
     np.testing.assert_array_equal(found.turns_deg, [0.0])
     assert not found.found and not found.continuous
     assert found.scores[0] > 0.99  # the identity lands every point on itself

@@ -4,6 +4,7 @@ import cv2
 import numpy as np
 import pytest
 import torch
+from synthetic_clouds import box_surface, half_turn_features
 
 from nerffeat_lite.bounds import Bounds
 from nerffeat_lite.crops import SquareCrop, crop_image, crop_mask
@@ -332,26 +333,9 @@ def test_the_silhouette_correction_moves_a_misplaced_box_back_to_its_distance():
 
 
 def _box_with_half_turn_features() -> tuple[np.ndarray, torch.Tensor]:
-    """Surface points of a 90 x 60 x 40 mm box (~4 mm grid) and features that a half turn about
-    z leaves unchanged (functions of x^2, y^2, xy and z), no other rotation about z."""
-    half = np.array([45.0, 30.0, 20.0])
-    faces = []
-    for axis in range(3):
-        others = [a for a in range(3) if a != axis]
-        u, v = np.meshgrid(*(np.linspace(-half[a], half[a], 1 + int(half[a] // 2)) for a in others))
-        for sign in (-1.0, 1.0):
-            face = np.zeros((u.size, 3))
-            face[:, others[0]], face[:, others[1]], face[:, axis] = (
-                u.ravel(),
-                v.ravel(),
-                sign * half[axis],
-            )
-            faces.append(face)
-    points = np.unique(np.concatenate(faces).round(6), axis=0)
-    x, y, z = points.T
-    weights = np.random.default_rng(0).normal(size=(4, 12))
-    coordinates = np.stack([x * x / 1000, y * y / 1000, x * y / 1000, z / 20], axis=1)
-    return points, torch.from_numpy(np.cos(coordinates @ weights + 0.5)).float()
+    """A box's surface points (mm) and features that only its half turn about z leaves alike."""
+    points = box_surface()
+    return points, torch.from_numpy(half_turn_features(points)).float()
 
 
 def test_a_symmetry_found_in_the_cloud_gives_pnp_each_matchs_copies():
