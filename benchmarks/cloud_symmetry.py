@@ -18,7 +18,7 @@ import numpy as np
 from trained import model_and_cloud
 
 from nerffeat_lite.bop import load_models_info
-from nerffeat_lite.cloud_symmetry import find_cloud_symmetry, symmetry_axis
+from nerffeat_lite.cloud_symmetry import find_cloud_symmetry
 from nerffeat_lite.config import preset
 from nerffeat_lite.inference import object_points
 
@@ -45,12 +45,11 @@ def main() -> None:
         start = time.perf_counter()
         found = find_cloud_symmetry(points, features, search)
         seconds = time.perf_counter() - start
-        every = np.linspace(0, len(points) - 1, min(len(points), search.max_points)).round()
-        *_, singular = symmetry_axis(points, features, search.far, search.keep, every.astype(int))
         kind = "continuous" if found.continuous else ("discrete" if found.found else "none")
         print(
             f"{name}: {len(points)} cloud points, search {seconds:.2f} s; singular values "
-            f"{np.round(singular, 2).tolist()}; axis {np.round(found.axis, 3).tolist()} through "
+            f"{np.round(found.chord_singular_values, 2).tolist()}; "
+            f"axis {np.round(found.axis, 3).tolist()} through "
             f"{np.round(found.centre, 1).tolist()} mm; symmetry {kind}, "
             f"{len(found.turns_deg)} turns {found.turns_deg[:6].round(0).tolist()}"
         )

@@ -90,6 +90,8 @@ class CloudSymmetry:
         continuous: whether every scored angle was accepted.
         turns_deg: ``(S,)`` the symmetry's angles, 0 first: the ``orbit`` samples when continuous,
             the discrete turns otherwise (``[0]``: no symmetry found).
+        chord_singular_values: ``(3,)`` the singular values of the twins' unit chords (a small
+            last one: the chords share a perpendicular axis; `symmetry_axis`).
     """
 
     axis: np.ndarray
@@ -98,6 +100,7 @@ class CloudSymmetry:
     scores: np.ndarray
     continuous: bool
     turns_deg: np.ndarray
+    chord_singular_values: np.ndarray
 
     @property
     def found(self) -> bool:
@@ -181,7 +184,7 @@ def find_cloud_symmetry(
         raise ValueError(f"features must have shape ({len(points)}, F), got {features.shape}")
     every = np.linspace(0, len(points) - 1, min(len(points), search.max_points)).round()
     searched = every.astype(np.int64)
-    axis, centre, _ = symmetry_axis(points, features, search.far, search.keep, searched)
+    axis, centre, singular = symmetry_axis(points, features, search.far, search.keep, searched)
     tree = cKDTree(points)
     reach = search.reach_spacings * float(np.median(tree.query(points[searched], k=2)[0][:, 1]))
     unit = _unit(features)
@@ -200,7 +203,7 @@ def find_cloud_symmetry(
         turns = np.linspace(0.0, 360.0, search.orbit, endpoint=False)
     else:
         turns = np.array([0.0] + [angles[i] for i in _run_peaks(scores, accepted) if i != 0])
-    return CloudSymmetry(axis, centre, angles, scores, continuous, turns)
+    return CloudSymmetry(axis, centre, angles, scores, continuous, turns, singular)
 
 
 def _run_peaks(scores: np.ndarray, accepted: np.ndarray) -> list[int]:

@@ -44,6 +44,7 @@ def test_a_hollow_cylinders_axis_and_continuous_symmetry_are_found():
     assert found.continuous and found.found
     np.testing.assert_allclose(found.turns_deg, np.arange(0.0, 360.0, 5.0))
     assert found.scores.min() > 0.5
+    assert found.chord_singular_values[-1] < 0.1 * found.chord_singular_values[1]
 
 
 def test_a_box_with_features_symmetric_under_a_half_turn_gives_that_turn_only():
