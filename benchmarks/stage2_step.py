@@ -1,18 +1,21 @@
-"""Stage-2 step time: features sampled from the U-Net's upsampled output vs before the upsampling.
+"""Stage-2 step time: where the features are sampled, and the U-Net's memory layout.
 
 Usage: .venv/bin/python benchmarks/stage2_step.py [--object gadget] [--steps 25] [--rounds 4]
+       [--threads 1]
 
 One full-profile training step (U-Net, feature field, InfoNCE + mask loss, backward, Adam) on
-batches made beforehand (the augmentation is left out, as the batch worker makes it), in one
-torch thread, two ways:
+batches made beforehand (the augmentation is left out, as the batch worker makes it), three ways:
 
 - ``upsampled``: `UNet.forward` (all 13 output channels upsampled to the crop size), then
   `sample_features` at the pixels (what stage 2 did before);
-- ``strided``: `nerffeat_lite.stage2.cnn_outputs_at` (features sampled from the output before the
-  upsampling, only the mask channel upsampled; what stage 2 does).
+- ``strided, contiguous``: `nerffeat_lite.stage2.cnn_outputs_at` (features sampled from the output
+  before the upsampling, only the mask channel upsampled), the U-Net in the contiguous (NCHW)
+  layout (what stage 2 did before 2026-12-18);
+- ``strided``: the same in the channels-last layout (`UNet.use_channels_last`; what stage 2 does).
 
-The two give the same features at integer pixels (tests/test_stage2.py). Rounds alternate so that
-the machine's drifting load hits both alike. Prints ms per step; asserts nothing.
+All three give the same features at integer pixels (tests/test_stage2.py, tests/test_unet.py).
+Rounds alternate so that the machine's drifting load hits all alike. Prints ms per step; asserts
+nothing.
 """
 
 import argparse
@@ -47,8 +50,9 @@ def main() -> None:
     parser.add_argument("--object", default="gadget")
     parser.add_argument("--steps", type=int, default=25)
     parser.add_argument("--rounds", type=int, default=4)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads")
     args = parser.parse_args()
-    torch.set_num_threads(1)
+    torch.set_num_threads(args.threads)
     config = preset("full")
     settings = config.stage2
     root = synthetic_dataset(config.data)
@@ -59,8 +63,13 @@ def main() -> None:
         views, surface_maps(stage1, views, settings.surface_samples), settings, config.seed
     )
     prepared = [batches.next() for _ in range(args.steps)]
-    ways = {"upsampled": upsampled_outputs_at, "strided": cnn_outputs_at}
+    ways = {
+        "upsampled": upsampled_outputs_at,
+        "strided, contiguous": cnn_outputs_at,
+        "strided": cnn_outputs_at,
+    }
     models = {name: untrained_stage2(stage1, settings, config.seed) for name in ways}
+    models["strided, contiguous"].cnn.use_channels_last(False)
     for model in models.values():
         model.cnn.train()  # as in training (BatchNorm on the batch's statistics)
     optimizers = {name: feature_optimizer(model) for name, model in models.items()}
@@ -88,11 +97,13 @@ def main() -> None:
             for batch in prepared:
                 step(name, batch)
             seconds[name].append(time.perf_counter() - start)
-    print(f"{args.object}: {args.rounds} rounds x {args.steps} steps each, one thread")
+    print(
+        f"{args.object}: {args.rounds} rounds x {args.steps} steps each, {args.threads} thread(s)"
+    )
     for name, runs in seconds.items():
         per_step = [1000 * s / args.steps for s in runs]
         print(
-            f"  {name:9s} {sum(per_step) / len(per_step):6.1f} ms/step  "
+            f"  {name:20s} {sum(per_step) / len(per_step):6.1f} ms/step  "
             f"(rounds: {', '.join(f'{ms:.1f}' for ms in per_step)})"
         )
 

@@ -1,11 +1,12 @@
 """Experiments as table rows: one call trains a configuration of the pipeline and scores it.
 
 An `AblationRow` names what differs from the series' pipeline (object, method, training views,
-mask errors, batch size, one or two stages); `run_row` fits stage 1 and stage 2 (or the regression
-baseline, or the one-stage joint training) for it,
-estimates the pose of every test image with RGB and with RGB-D, and returns the recalls. Results
-are cached as JSON under the cache root, keyed by the row, the series configuration and the code
-version, so that a notebook re-run reads them back and a user can add a row by adding one line.
+mask errors, batch size, training length, the U-Net's starting weights, one or two stages);
+`run_row` fits stage 1 and stage 2 (or the regression baseline, or the one-stage joint training)
+for it, estimates the pose of every test image with RGB and with RGB-D, and returns the recalls.
+Results are cached as JSON under the cache root, keyed by the row, the series configuration and
+the code version, so that a notebook re-run reads them back and a user can add a row by adding
+one line.
 
 `run_rows` runs the missing rows in worker processes (one torch thread each): on a 2-core machine
 two one-thread trainings finish sooner than the same trainings one after another with two threads.
@@ -70,6 +71,10 @@ class AblationRow:
         batch_images: stage-2 images per step; None keeps the profile's.
         steps: stage-2 training steps; None keeps the profile's. A row that changes only this
             trains and caches its stage 2 as the pipeline does (`stage2_model`).
+        cnn_from: another object whose pipeline U-Net (this profile's stage 2, cached by
+            `stage2_model`) starts this row's U-Net instead of random weights
+            (`nerffeat_lite.stage2.fit_stage2`'s ``initial_cnn``); None trains from scratch, as
+            the pipeline.
         stages: 2 (geometry first, then features with it frozen: the pipeline) or 1 (all
             trained together from scratch, `nerffeat_lite.one_stage`).
         candidates: inference only, cloud points paired with each pixel
@@ -86,6 +91,7 @@ class AblationRow:
     mask_radius: int = 2
     batch_images: int | None = None
     steps: int | None = None
+    cnn_from: str | None = None
     stages: int = 2
     candidates: int = 1
     pnp_iterations: int | None = None
@@ -103,6 +109,13 @@ class AblationRow:
             raise ValueError(f"batch_images must be >= 1 or None, got {self.batch_images}")
         if self.steps is not None and (self.steps < 1 or self.method != "nerffeat"):
             raise ValueError(f"steps must be >= 1 (NeRF-Feat only) or None, got {self.steps}")
+        if self.cnn_from is not None:
+            make_object(self.cnn_from)  # raises for an unknown name
+            if self.cnn_from == self.object or self.method != "nerffeat" or self.stages != 2:
+                raise ValueError(
+                    f"cnn_from must name another object than {self.object!r} (two-stage "
+                    f"NeRF-Feat only), got {self.cnn_from!r}"
+                )
         if self.stages not in (1, 2) or (self.stages == 1 and self.method != "nerffeat"):
             raise ValueError(f"stages must be 1 (NeRF-Feat only) or 2, got {self.stages}")
         if self.candidates < 1 or (self.candidates > 1 and self.method != "nerffeat"):
@@ -121,6 +134,7 @@ class AblationRow:
             and self.masks == "gt"
             and self.batch_images is None
             and self.steps is None
+            and self.cnn_from is None
             and self.stages == 2
         )
 
@@ -137,6 +151,8 @@ class AblationRow:
             parts.append(f"batch {self.batch_images}")
         if self.steps is not None:
             parts.append(f"{self.steps} steps")
+        if self.cnn_from is not None:
+            parts.append(f"U-Net from the {self.cnn_from}")
         if self.stages == 1:
             parts.append("one stage")
         if self.candidates > 1:
@@ -229,8 +245,21 @@ def _train(row: AblationRow, config: SeriesConfig, root: Path, obj_id: int, prog
     else:
         stage1 = _stage1(row, config, root, obj_id, progress)
         surfaces = surface_maps(stage1, views, stage2_config.surface_samples)
-        train = fit_regression if row.method == "regression" else fit_stage2
-        model = train(stage1, views, stage2_config, seed=seed, progress=progress, surfaces=surfaces)
+        if row.method == "regression":
+            model = fit_regression(
+                stage1, views, stage2_config, seed=seed, progress=progress, surfaces=surfaces
+            )
+        else:
+            initial = _source_cnn(row, config, root, progress)
+            model = fit_stage2(
+                stage1,
+                views,
+                stage2_config,
+                seed=seed,
+                progress=progress,
+                surfaces=surfaces,
+                initial_cnn=initial,
+            )
         seconds = {"stage1": stage1.history[-1]["seconds"], "stage2": model.history[-1]["seconds"]}
         if row.method == "regression":
             return RegressionEstimator(model, row.inference(config.inference)), seconds
@@ -238,6 +267,14 @@ def _train(row: AblationRow, config: SeriesConfig, root: Path, obj_id: int, prog
         surfaces = surface_maps(model.stage1, views, stage2_config.surface_samples)
     cloud = feature_cloud(model, surfaces, config.inference.cloud_spacing)
     return PoseEstimator(model, cloud, row.inference(config.inference)), seconds
+
+
+def _source_cnn(row: AblationRow, config: SeriesConfig, root: Path, progress: bool):
+    """The U-Net that starts ``row``'s (``row.cnn_from``'s pipeline U-Net), or None."""
+    if row.cnn_from is None:
+        return None
+    obj_id = make_object(row.cnn_from).obj_id
+    return stage2_model(root, obj_id, config.stage1, config.stage2, config.seed, progress)[0].cnn
 
 
 def run_row(row: AblationRow, config: SeriesConfig, progress: bool = True) -> dict:
@@ -339,6 +376,10 @@ def run_rows(
     # rows of one object do not both fit it at the same time.
     for name in sorted({rows[k].object for k in missing if _uses_pipeline_data(rows[k])}):
         _cached_stage1(name, config, progress)
+    # Likewise the pipeline U-Nets that start other rows' (``cnn_from``), trained here if missing.
+    root = synthetic_dataset(config.data, progress=False)
+    for name in sorted({rows[k].cnn_from for k in missing if rows[k].cnn_from is not None}):
+        stage2_model(root, make_object(name).obj_id, config.stage1, config.stage2, config.seed)
     if workers == 1 or len(missing) <= 1:
         for k in missing:
             results[k] = run_row(rows[k], config, progress=False)

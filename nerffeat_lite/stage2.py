@@ -293,6 +293,17 @@ def _initial_model(stage1: Stage1Model, config: Stage2Config) -> Stage2Model:
     )
 
 
+def _start_from(cnn: UNet, initial: UNet) -> None:
+    """Copy ``initial``'s weights into ``cnn``; a clear error when the architectures differ."""
+    if not isinstance(initial, UNet) or initial.config() != cnn.config():
+        found = initial.config() if isinstance(initial, UNet) else type(initial).__name__
+        raise ValueError(
+            f"initial_cnn must be a UNet with this configuration's architecture {cnn.config()}, "
+            f"got {found}"
+        )
+    cnn.load_state_dict(initial.state_dict())
+
+
 def untrained_stage2(stage1: Stage1Model, config: Stage2Config, seed: int = 0) -> Stage2Model:
     """The feature field and U-Net exactly as `fit_stage2` initialises them for this seed, before
     any step: the chance level that a trained model is compared with."""
@@ -454,6 +465,7 @@ def fit_stage2(
     callback: Callable[[int, Stage2Model], None] | None = None,
     callback_every: int = 100,
     batch_workers: int | None = None,
+    initial_cnn: UNet | None = None,
 ) -> Stage2Model:
     """Train the feature field and the U-Net on the training views; stage 1 stays frozen.
 
@@ -473,6 +485,12 @@ def fit_stage2(
         callback_every: steps between callbacks.
         batch_workers: `nerffeat_lite.prefetch.batch_stream`'s ``workers`` (None: its default);
             the model is the same either way.
+        initial_cnn: a trained U-Net (another object's) whose weights, BatchNorm statistics
+            included, start this U-Net instead of the random initialisation (None); it must have
+            this configuration's architecture and is not modified. The paper's U-Net starts
+            from ImageNet weights, which are not available offline; another object's stage 2
+            is the pretraining this series can give (notebook 05). The feature field starts
+            from its random initialisation either way.
 
     Returns:
         The trained `Stage2Model`.
@@ -483,6 +501,8 @@ def fit_stage2(
         surfaces if surfaces is not None else surface_maps(stage1, views, config.surface_samples)
     )
     model = _initial_model(stage1, config)
+    if initial_cnn is not None:
+        _start_from(model.cnn, initial_cnn)
     optimizer = feature_optimizer(model)
     batches = TrainingBatches(views, surfaces, config, seed)
     stream = batch_stream(batches, config.steps, batch_workers)

@@ -8,9 +8,12 @@ normalises with the batch's statistics in training and with running averages in 
 so an evaluated image's output does not depend on its batch mates, and it trains with any batch
 whose maps have more than one pixel (the batch-size ablation trains on one image at a time).
 GroupNorm normalises each image alone in both modes. Inputs of any size are padded to a
-multiple of ``2^levels`` and the output is cropped back, so odd sizes work. No pretrained weights
-(none are available offline); the paper's U-Net has a ResNet-18 encoder and sees 224 px crops,
-this one is sized for 64-96 px crops on a CPU.
+multiple of ``2^levels`` and the output is cropped back, so odd sizes work. The network computes
+in the channels-last memory layout by default (`UNet.use_channels_last`), which oneDNN's CPU
+convolutions run faster; the weights and outputs are the same up to float rounding. No
+pretrained weights (none are available offline; `nerffeat_lite.stage2.fit_stage2` can start from
+another object's trained U-Net); the paper's U-Net has a ResNet-18 encoder and sees 224 px
+crops, this one is sized for 64-96 px crops on a CPU.
 """
 
 from __future__ import annotations
@@ -144,6 +147,19 @@ class UNet(torch.nn.Module):
             for i in reversed(range(len(widths) - 1))
         )
         self.head = torch.nn.Conv2d(widths[0], feature_dim + 1, 1)
+        self.use_channels_last(True)
+
+    def use_channels_last(self, enabled: bool) -> UNet:
+        """Compute in the channels-last memory layout (``enabled``, the default) or the
+        contiguous one: moves the parameters and sets the layout inputs are given. Changes
+        speed, not results (beyond float rounding) or the state dict. On a 2-core AMD EPYC the
+        default U-Net's forward + backward pass (batch 8, 64 px, training mode) took 56 ms
+        channels-last against 66 ms contiguous in one thread and 37 against 43 ms in two
+        (five alternating rounds each, scratch timing); a whole stage-2 step gains less
+        (`benchmarks/stage2_step.py`)."""
+        self.channels_last = bool(enabled)
+        layout = torch.channels_last if self.channels_last else torch.contiguous_format
+        return self.to(memory_format=layout)
 
     def config(self) -> dict:
         """Constructor arguments (for checkpoints)."""
@@ -165,6 +181,8 @@ class UNet(torch.nn.Module):
         multiple = 2 ** (len(self.widths) - 1) * self.stem_stride
         pad_h, pad_w = -height % multiple, -width % multiple
         x = F.pad(images, (0, pad_w, 0, pad_h), mode="replicate") if pad_h or pad_w else images
+        if self.channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
         bfloat16 = self.compute_dtype == "bfloat16"
         with torch.autocast(images.device.type, dtype=torch.bfloat16, enabled=bfloat16):
             if self.stem is not None:

@@ -3,11 +3,13 @@ import json
 
 import numpy as np
 import pytest
+import torch
 
 from data_synth import make_object
 from nerffeat_lite.ablation import (
     AblationRow,
     _cache_path,
+    _source_cnn,
     _training_views,
     evenly_spaced,
     run_row,
@@ -15,6 +17,7 @@ from nerffeat_lite.ablation import (
 )
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.inference import InferenceConfig
+from nerffeat_lite.stage2_artifacts import stage2_model
 
 
 @pytest.fixture()
@@ -38,6 +41,8 @@ def test_rows_validate_and_label():
     assert row.label() == "gadget, 12 views, eroded masks (2 px)"
     longer = AblationRow(object="brick", steps=3200)
     assert not longer.is_pipeline and longer.label() == "brick, 3200 steps"
+    started = AblationRow(object="brick", cnn_from="gadget")
+    assert not started.is_pipeline and started.label() == "brick, U-Net from the gadget"
     bad_rows = (
         {"method": "dino"},
         {"masks": "sam"},
@@ -51,6 +56,10 @@ def test_rows_validate_and_label():
         {"cloud_symmetry": 0},
         {"steps": 0},
         {"steps": 100, "method": "regression"},
+        {"cnn_from": "teapot"},
+        {"cnn_from": "gadget"},
+        {"object": "brick", "cnn_from": "gadget", "method": "regression"},
+        {"object": "brick", "cnn_from": "gadget", "stages": 1},
     )
     for bad in bad_rows:
         with pytest.raises(ValueError):
@@ -69,6 +78,15 @@ def test_inference_only_rows_keep_the_pipelines_training():
     plain = AblationRow(object="ring", cloud_symmetry=False)
     assert plain.is_pipeline and plain.label() == "ring, no cloud symmetry"
     assert plain.inference(base) == dataclasses.replace(base, symmetry=None)
+
+
+def test_a_cnn_from_row_starts_from_that_objects_pipeline_unet(series):
+    root = synthetic_dataset(series.data, progress=False)
+    assert _source_cnn(AblationRow(object="brick"), series, root, False) is None
+    source = _source_cnn(AblationRow(object="brick", cnn_from="gadget"), series, root, False)
+    pipeline, _ = stage2_model(root, 1, series.stage1, series.stage2, series.seed, False)
+    for a, b in zip(source.state_dict().values(), pipeline.cnn.state_dict().values(), strict=True):
+        assert torch.equal(a, b)
 
 
 def test_training_views_follow_the_row(series):
@@ -112,6 +130,7 @@ def test_run_rows_in_two_workers_gives_one_result_per_row(series):
         AblationRow(object="brick", method="regression", train_views=6),
         AblationRow(object="brick", train_views=6, batch_images=1),
         AblationRow(train_views=6, stages=1),
+        AblationRow(object="brick", train_views=6, cnn_from="gadget"),
     ]
     results = run_rows(rows, series, workers=2, progress=False)
     assert [r["label"] for r in results] == [r.label() for r in rows]

@@ -307,6 +307,36 @@ def test_untrained_model_is_the_initialisation_of_training(stage1, views, surfac
             assert ka == kb and torch.equal(va, vb)
 
 
+def test_an_initial_cnn_starts_the_unet_and_is_left_alone(stage1, views, surfaces, trained):
+    source = trained[0].cnn
+    before = {k: v.clone() for k, v in source.state_dict().items()}
+    config = dataclasses.replace(TINY, steps=1, lr_cnn=0.0, lr_field=0.0)
+    started = fit_stage2(
+        stage1, views, config, seed=5, progress=False, surfaces=surfaces, initial_cnn=source
+    )
+    pairs = zip(started.cnn.named_parameters(), source.named_parameters(), strict=True)
+    for (ka, va), (kb, vb) in pairs:
+        assert ka == kb and torch.equal(va, vb)
+    assert all(torch.equal(v, before[k]) for k, v in source.state_dict().items())
+    # The feature field is the seed's random one, as without an initial U-Net.
+    untrained = untrained_stage2(stage1, config, seed=5)
+    for a, b in zip(
+        started.feature_field.parameters(), untrained.feature_field.parameters(), strict=True
+    ):
+        assert torch.equal(a, b)
+    # And a real run from it trains (the U-Net moves away from its start).
+    moved = fit_stage2(
+        stage1, views, TINY, seed=5, progress=False, surfaces=surfaces, initial_cnn=source
+    )
+    assert not torch.equal(moved.cnn.head.weight, source.head.weight)
+
+
+def test_an_initial_cnn_of_another_architecture_is_refused(stage1, views, surfaces):
+    other = UNet(TINY.feature_dim, (8, 8), TINY.unet_stem_stride, norm=TINY.unet_norm)
+    with pytest.raises(ValueError, match="initial_cnn must be a UNet"):
+        fit_stage2(stage1, views, TINY, progress=False, surfaces=surfaces, initial_cnn=other)
+
+
 def test_the_model_does_not_depend_on_the_prefetching_worker(stage1, views, surfaces):
     models = [
         fit_stage2(

@@ -103,3 +103,24 @@ def test_batchnorm_running_statistics_start_at_the_first_batch():
     )
     assert norm.momentum == 0.1
     assert set(norm.state_dict()) == set(torch.nn.BatchNorm2d(3).state_dict())
+
+
+def test_both_memory_layouts_compute_the_same_outputs():
+    torch.manual_seed(0)
+    net = UNet(feature_dim=5, widths=(8, 16), stem_stride=2, norm="batch")
+    assert net.channels_last and net.head.weight.is_contiguous(memory_format=torch.channels_last)
+    images = torch.rand(3, 3, 21, 30)
+    net.train()
+    features, masks = net(images)
+    (features.square().mean() + masks.mean()).backward()
+    grads = [p.grad.clone() for p in net.parameters()]
+    net.zero_grad()
+    net.use_channels_last(False)
+    assert net.head.weight.is_contiguous()
+    net.train()
+    plain_features, plain_masks = net(images)
+    (plain_features.square().mean() + plain_masks.mean()).backward()
+    assert torch.allclose(features, plain_features, atol=1e-5)
+    assert torch.allclose(masks, plain_masks, atol=1e-5)
+    for g, p in zip(grads, net.parameters(), strict=True):
+        assert torch.allclose(g, p.grad, atol=1e-5)
