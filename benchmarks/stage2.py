@@ -1,7 +1,8 @@
 """Stage-2 targets: held-out correspondence accuracy, mask-head IoU and training time.
 
 Usage: .venv/bin/python benchmarks/stage2.py [--object gadget] [--steps N] [--threads N] [--seed S]
-       [--set NAME=VALUE ...]   (a Stage2Config field, e.g. --set "unet_widths=(16, 32, 64, 128)")
+       [--cnn-from OBJECT] [--set NAME=VALUE ...]
+       (--set takes a Stage2Config field, e.g. --set "unet_widths=(16, 32, 64, 128)")
 
 Fits (or loads from the cache) the full-profile stage 1 of the object, then trains stage 2 on its
 60 training views and reports, on the clean test views with their random backgrounds: the
@@ -11,7 +12,11 @@ the fraction within 0.1 diameter of the nearest symmetric image of the true poin
 symmetries come from models_info, for this evaluation only). The held-out figures are
 also tracked during training (their time is excluded from the clock), and an untrained U-Net and
 feature field give the chance level. ``--seed`` replaces the profile's seed (0) for both stages, to
-see how much of a difference between settings is one run's luck. Prints figures; asserts nothing.
+see how much of a difference between settings is one run's luck. ``--cnn-from`` starts the U-Net
+from another object's full-profile U-Net (loaded from the cache or trained first;
+`nerffeat_lite.stage2.fit_stage2`'s ``initial_cnn``). The trained model is cached where the
+notebooks look for it, except with ``--cnn-from`` (it is not the pipeline's model). Prints
+figures; asserts nothing.
 """
 
 import argparse
@@ -28,7 +33,7 @@ from nerffeat_lite.config import preset
 from nerffeat_lite.metrics import symmetry_transforms
 from nerffeat_lite.stage1_artifacts import stage1_cache_path, stage1_model
 from nerffeat_lite.stage2 import Stage2Config, fit_stage2, untrained_stage2
-from nerffeat_lite.stage2_artifacts import save_stage2, stage2_cache_path
+from nerffeat_lite.stage2_artifacts import save_stage2, stage2_cache_path, stage2_model
 from nerffeat_lite.stage2_eval import evaluate_stage2, feature_cloud
 from nerffeat_lite.surface import surface_maps
 from nerffeat_lite.views import load_views
@@ -48,6 +53,9 @@ def main() -> None:
         "more than one a worker process makes the batches ahead",
     )
     parser.add_argument("--seed", type=int, default=None, help="the profile's seed if omitted")
+    parser.add_argument(
+        "--cnn-from", default=None, help="start the U-Net from this object's full-profile U-Net"
+    )
     add_set_option(parser, Stage2Config)
     args = parser.parse_args()
     if args.threads:
@@ -99,6 +107,14 @@ def main() -> None:
             flush=True,
         )
 
+    initial_cnn = None
+    if args.cnn_from is not None:
+        if args.cnn_from == args.object:
+            parser.error("--cnn-from must name another object than --object")
+        source_id = make_object(args.cnn_from).obj_id
+        source, _ = stage2_model(root, source_id, config.stage1, config.stage2, config.seed, False)
+        initial_cnn = source.cnn
+        print(f"U-Net started from the {args.cnn_from}'s ({source.history[-1]['step']} steps)")
     chance = held_out_metrics(untrained_stage2(stage1, stage2, seed=config.seed))
     print(
         f"untrained networks: accuracy {chance.correspondence_accuracy:.3f}, "
@@ -113,14 +129,16 @@ def main() -> None:
         surfaces=surfaces,
         callback=track,
         callback_every=max(1, stage2.steps // 4),
+        initial_cnn=initial_cnn,
     )
-    # The model is the one `stage2_model` would train (same views, seed, settings): cache it, so
-    # that benchmarks/inference.py and the notebooks load it instead of training again.
-    save_stage2(
-        model,
-        stage2_cache_path(root, obj_id, config.stage1, stage2, config.seed),
-        stage1_cache_path(root, obj_id, config.stage1, config.seed),
-    )
+    if initial_cnn is None:
+        # The model is the one `stage2_model` would train (same views, seed, settings): cache
+        # it, so that benchmarks/inference.py and the notebooks load it instead of training.
+        save_stage2(
+            model,
+            stage2_cache_path(root, obj_id, config.stage1, stage2, config.seed),
+            stage1_cache_path(root, obj_id, config.stage1, config.seed),
+        )
     metrics = held_out_metrics(model)
     seconds = model.history[-1]["seconds"] + surface_seconds
     print(
