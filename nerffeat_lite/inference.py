@@ -86,7 +86,16 @@ class InferenceConfig:
             masked pixel in raster order), which bounds the matching and PnP time.
         mask_refinements: with a predicted mask, how many times the crop is re-cut around the
             largest component of the crop's own mask head before matching (each costs one more
-            crop pass; the whole-image pass is the least reliable mask).
+            crop pass). 2 until 2026-12-18, when the whole-image pass was the least reliable
+            mask; with that day's channels-last gadget models (`benchmarks/inference_variants.py
+            [--seed 1] --variant "mask_refinements=0" --variant "mask_refinements=1" --variant
+            ""`, mask head, ADD clean / occluded, seeds 0 and 1): 0 refinements 0.95 / 0.65 and
+            0.95 / 0.65, 1 refinement 0.95 / 0.65 and 0.97 / 0.70, 2 refinements 0.95 / 0.60
+            and 0.88 / 0.75, at 18.5 / 20.1 / 24.1 ms per image (seed 0). A re-cut around the
+            largest component of an occluded object's crop mask can drop the part beyond the
+            occluder (seed 0's occluded views: mask IoU 0.71 from the whole image, 0.65 after
+            two re-cuts). On the ring (seed 0) ADD-S was 0.85 / 0.15 with none and 0.80 / 0.10
+            with two.
         mask_scale: resolution factor of the whole-image mask pass (the image is resized by it,
             the logits back to full size); below 1 the pass is cheaper, for images much larger
             than the training crops. On the 160 x 120 gadget images 0.5 lost poses (ADD 0.20 ->
@@ -167,7 +176,7 @@ class InferenceConfig:
     cloud_spacing: float = 0.03
     keep_fraction: float = 0.8
     max_matches: int = 400
-    mask_refinements: int = 2
+    mask_refinements: int = 1
     mask_scale: float = 1.0
     candidates: int = 1
     candidate_separation: float = 0.1
