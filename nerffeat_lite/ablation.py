@@ -370,16 +370,16 @@ def run_rows(
         else:
             missing.append(k)
     bar = tqdm(total=len(rows), initial=len(results), desc="ablation rows", disable=not progress)
-    synthetic_dataset(config.data, progress=progress)  # generated once, before the workers
+    root = synthetic_dataset(config.data, progress=progress)  # generated once, before the workers
     # Rows on the pipeline's data share their object's cached stage 1: fit each missing one
     # first, here with all threads (stage 1 scales with threads, stage 2 much less), so that two
     # rows of one object do not both fit it at the same time.
     for name in sorted({rows[k].object for k in missing if _uses_pipeline_data(rows[k])}):
         _cached_stage1(name, config, progress)
     # Likewise the pipeline U-Nets that start other rows' (``cnn_from``), trained here if missing.
-    root = synthetic_dataset(config.data, progress=False)
     for name in sorted({rows[k].cnn_from for k in missing if rows[k].cnn_from is not None}):
-        stage2_model(root, make_object(name).obj_id, config.stage1, config.stage2, config.seed)
+        obj_id = make_object(name).obj_id
+        stage2_model(root, obj_id, config.stage1, config.stage2, config.seed, progress)
     if workers == 1 or len(missing) <= 1:
         for k in missing:
             results[k] = run_row(rows[k], config, progress=False)
