@@ -201,14 +201,21 @@ class AugmentedBatch:
     transform: torch.Tensor
 
 
-def background_bank(count: int, size: int, seed: int) -> torch.Tensor:
+def background_bank(count: int, size: int, seed: int, context: float = 1.0) -> torch.Tensor:
     """Procedural clutter backgrounds to paste behind the object.
+
+    Each background is drawn on a square canvas ``context`` times the crop's side and a random
+    crop-sized window of it is kept, so that with ``context`` about the ratio of an image's side
+    to a crop's (both in source pixels) the clutter's shapes have the scale they have around the
+    object in the images; ``context=1`` draws the whole background at the crop's size, with its
+    shapes scaled down to it.
 
     Args:
         count: number of backgrounds, >= 1.
         size: side in pixels (the crop size), >= 2.
         seed: seed of the numpy generator handed to
             `data_synth.backgrounds.random_background`.
+        context: canvas side over ``size``, >= 1.
 
     Returns:
         ``(count, 3, size, size)`` float32 in [0, 1].
@@ -217,9 +224,16 @@ def background_bank(count: int, size: int, seed: int) -> torch.Tensor:
         raise ValueError(f"count must be at least 1, got {count}")
     if size < 2:
         raise ValueError(f"size must be at least 2, got {size}")
+    if not context >= 1.0:
+        raise ValueError(f"context must be at least 1, got {context}")
     rng = np.random.default_rng(seed)
-    bank = np.stack([random_background(rng, size, size) for _ in range(count)])
-    return torch.from_numpy(bank.astype(np.float32)).permute(0, 3, 1, 2).contiguous()
+    canvas = round(size * context)
+    windows = []
+    for _ in range(count):
+        background = random_background(rng, canvas, canvas)
+        top, left = (int(c) for c in rng.integers(0, canvas - size + 1, size=2))
+        windows.append(background[top : top + size, left : left + size])
+    return torch.from_numpy(np.stack(windows).astype(np.float32)).permute(0, 3, 1, 2).contiguous()
 
 
 def _shift_out_band(shifts: torch.Tensor, height: int, width: int) -> torch.Tensor:

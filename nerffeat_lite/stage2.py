@@ -116,6 +116,14 @@ class Stage2Config:
             paper's code: 1e-3).
         surface_samples: samples per ray when the surface points are computed.
         backgrounds: procedural backgrounds in the augmentation bank.
+        background_context: each bank background is a crop-sized window of one drawn on a canvas
+            this many crop sides wide (`nerffeat_lite.augment.background_bank`), so its clutter
+            has the scale it has around the object in the images (data_synth's 160 px wide
+            images hold crops of about 64 px). On the gadget (`benchmarks/stage2.py --seed S
+            --set background_context=...`, one run per seed) held-out accuracy / IoU were
+            0.870 / 0.882 (seed 0) and 0.854 / 0.886 (seed 1) with 1 (backgrounds drawn whole at
+            the crop size), 0.873 / 0.892 and 0.863 / 0.896 with 2.5; 256 backgrounds instead of
+            64 (seed 0, 2.5) gave 0.852 / 0.879.
         augment: augmentation settings.
     """
 
@@ -142,6 +150,7 @@ class Stage2Config:
     key_noise: float = 1e-3
     surface_samples: int = 64
     backgrounds: int = 64
+    background_context: float = 2.5
     augment: AugmentConfig = field(default_factory=AugmentConfig)
 
     def __post_init__(self) -> None:
@@ -365,7 +374,8 @@ class TrainingBatches:
         self._global_state = torch.Generator().manual_seed(seed + 1).get_state()
         self._negatives = torch.Generator().manual_seed(seed + 2)
         self.augment = Augmenter(
-            config.augment, background_bank(config.backgrounds, config.crop_size, seed)
+            config.augment,
+            background_bank(config.backgrounds, config.crop_size, seed, config.background_context),
         )
         self.images = views.images.permute(0, 3, 1, 2).contiguous()
         self.masks = views.masks

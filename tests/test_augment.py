@@ -6,6 +6,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from data_synth.backgrounds import random_background
 from nerffeat_lite.augment import (
     NOISE_STD,
     AugmentConfig,
@@ -312,6 +313,27 @@ def test_background_bank_is_seeded_and_in_range():
     assert not torch.equal(bank, background_bank(3, 16, seed=2))
     with pytest.raises(ValueError, match="count"):
         background_bank(0, 16, seed=0)
+
+    with pytest.raises(ValueError, match="context"):
+        background_bank(3, 16, seed=0, context=0.5)
+
+
+def test_background_bank_context_one_is_the_whole_background():
+    rng = np.random.default_rng(4)
+    expected = np.stack([random_background(rng, 16, 16) for _ in range(3)])
+    bank = background_bank(3, 16, seed=4, context=1.0)
+    assert torch.allclose(bank, torch.from_numpy(expected).float().permute(0, 3, 1, 2))
+
+
+def test_background_bank_context_enlarges_the_clutter():
+    # Windows of a larger canvas hold larger shapes and slower colour noise, so neighbouring
+    # pixels differ less than in backgrounds drawn whole at the crop size.
+    def mean_step(bank):
+        return float((bank[..., 1:] - bank[..., :-1]).abs().mean())
+
+    whole = mean_step(background_bank(64, 32, seed=0, context=1.0))
+    window = mean_step(background_bank(64, 32, seed=0, context=2.5))
+    assert window < 0.7 * whole, (window, whole)
 
 
 GOOD_IMAGES = torch.zeros(2, 3, SIZE, SIZE)
