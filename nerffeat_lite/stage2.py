@@ -76,7 +76,16 @@ class Stage2Config:
             0.54 / 0.75 with (48, 32, 64) and 0.49 / 0.71 with (32, 64, 128). Run in pairs,
             (48, 32, 64) took 1.35 times as long as (32, 32, 64) beside it, and (32, 64, 128)
             1.6 times (16, 32, 64); notebook 03's 2000 steps took 259 s with (32, 32, 64) against
-            207 s with (16, 32, 64) the session before.
+            207 s with (16, 32, 64) the session before. At 1600 steps with 2.5-crop-wide
+            backgrounds (`benchmarks/stage2.py [--seed S] [--object O] --set ...`, one run
+            each), (32, 32, 64) with a 256-wide feature field reached 0.873 / 0.892 on the
+            gadget (seed 0; 106 s), 0.863 / 0.896 (seed 1) and, on the brick, accuracy up to
+            symmetry 0.361 with IoU 0.954 (119 s); (40, 40, 64) with a 128-wide field 0.908 /
+            0.911 (124 s), 0.890 / 0.893 (146 s) and 0.438 / 0.961 (145 s); (48, 48, 64) 0.902 /
+            0.914 (158 s; 0.919 / 0.903 with the 128-wide field) and (32, 48, 96) 0.892 / 0.910
+            (121 s). A U-Net forward + backward pass (batch 8, 64 px, one thread) took 59 ms
+            with (32, 32, 64), 85 ms with (40, 40, 64) and 112 ms with (48, 48, 64) (scratch
+            timing, three rounds).
         unet_stem_stride: the U-Net's input stride (`nerffeat_lite.unet.UNet`): 2 runs it at
             half resolution, about twice as fast per step on 2 cores; in the same time, 2000 such
             steps reached correspondence accuracy 0.65 on the gadget against 0.36 for 1000
@@ -96,7 +105,10 @@ class Stage2Config:
             about 5 % slower (a U-Net forward + backward 64-69 vs 60-65 ms, side by side).
         siren_width, siren_layers, siren_omega0: feature field (the paper's code: 256, 2, 30;
             omega0 = 10 gives smoother initial features that a CNN learns faster: measured
-            correspondence accuracy 0.27 vs 0.19 after 600 steps on the gadget).
+            correspondence accuracy 0.27 vs 0.19 after 600 steps on the gadget). Width 128
+            instead of 256 gave the same gadget accuracy (0.872 vs 0.873, IoU 0.877 vs 0.892,
+            seed 0, (32, 32, 64)) and its forward + backward pass on a step's 2560 points took
+            10 instead of 27-36 ms (one thread): the time the wider U-Net spends.
         lr_cnn, lr_field: peak learning rates of the U-Net and of the feature field.
         warmup_steps: linear warm-up of both learning rates.
         lr_final_factor: after warm-up the rates decay exponentially to this fraction. 0.3
@@ -134,11 +146,11 @@ class Stage2Config:
     positives_per_image: int = 256
     negatives: int = 512
     feature_dim: int = 12
-    unet_widths: tuple[int, ...] = (32, 32, 64)
+    unet_widths: tuple[int, ...] = (40, 40, 64)
     unet_stem_stride: int = 2
     unet_dtype: str = "auto"
     unet_norm: str = "batch"
-    siren_width: int = 256
+    siren_width: int = 128
     siren_layers: int = 2
     siren_omega0: float = 10.0
     lr_cnn: float = 2e-3
