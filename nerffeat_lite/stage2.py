@@ -83,9 +83,12 @@ class Stage2Config:
             symmetry 0.361 with IoU 0.954 (119 s); (40, 40, 64) with a 128-wide field 0.908 /
             0.911 (124 s), 0.890 / 0.893 (146 s) and 0.438 / 0.961 (145 s); (48, 48, 64) 0.902 /
             0.914 (158 s; 0.919 / 0.903 with the 128-wide field), (32, 48, 96) 0.892 / 0.910
-            (121 s) and a fourth level, (40, 40, 64, 128), 0.868 / 0.906 and 0.385 / 0.950. A U-Net forward + backward pass (batch 8, 64 px, one thread) took 59 ms
-            with (32, 32, 64), 85 ms with (40, 40, 64) and 112 ms with (48, 48, 64) (scratch
-            timing, three rounds).
+            (121 s) and a fourth level, (40, 40, 64, 128), 0.868 / 0.906 and 0.385 / 0.950. A
+            U-Net forward + backward pass (batch 8, 64 px, one thread) took 59 ms with (32, 32,
+            64), 85 ms with (40, 40, 64) and 112 ms with (48, 48, 64) (scratch timing, three
+            rounds); a whole step in one thread, batches made in the loop as in notebook 05's
+            workers, 108-126 ms with the old defaults against 112-123 ms (three alternating
+            rounds of 100 steps).
         unet_stem_stride: the U-Net's input stride (`nerffeat_lite.unet.UNet`): 2 runs it at
             half resolution, about twice as fast per step on 2 cores; in the same time, 2000 such
             steps reached correspondence accuracy 0.65 on the gadget against 0.36 for 1000
