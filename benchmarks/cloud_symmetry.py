@@ -6,8 +6,9 @@ Loads (or trains) each object's full-profile stage 1 and 2, builds notebook 04's
 (object frame, mm) and runs `nerffeat_lite.cloud_symmetry.find_cloud_symmetry` with the
 profile's settings. Prints the twins' singular values (a small last one: the chords share one
 perpendicular axis), the axis and its angle to the symmetry axes of models_info (read for this
-comparison only: the continuous axis, or the axis of each discrete half turn), the score of each
-scored rotation about the axis (the fraction of points that land on a point with an agreeing
+comparison only: the continuous axis, or the axis of each discrete half turn), the chance level
+(the fraction of random far pairs whose features agree), the chance-corrected score of each scored
+rotation about the axis (from the fraction of points that land on a point with an agreeing
 feature), the turns found, and the search's time. Asserts nothing.
 """
 
@@ -57,7 +58,10 @@ def main() -> None:
             angle = np.degrees(np.arccos(min(1.0, abs(found.axis @ axis))))
             print(f"  models_info axis {np.round(axis, 3).tolist()}: {angle:.1f} deg")
         scores = zip(found.angles_deg, found.scores, strict=True)
-        print("  scores: " + " ".join(f"{a:.0f}:{s:.2f}" for a, s in scores))
+        print(
+            f"  chance level {found.chance:.3f}; corrected scores: "
+            + " ".join(f"{a:.0f}:{s:.2f}" for a, s in scores)
+        )
         away = np.minimum(found.angles_deg, 360 - found.angles_deg) >= 30
         print(f"  highest score 30 deg or more from the identity: {found.scores[away].max():.2f}")
 

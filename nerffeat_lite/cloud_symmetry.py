@@ -16,7 +16,10 @@ points and features alone:
 3. Angles: each rotation about that axis, in steps of ``step_deg``, is scored by the fraction of
    the subsampled points that it moves to within ``reach`` of a cloud point whose feature agrees
    with theirs (cosine at least ``agree``); ``reach`` is ``reach_spacings`` times the cloud's median
-   nearest-neighbour distance. The identity scores about 1.
+   nearest-neighbour distance. That fraction is corrected for chance, ``(f - c) / (1 - c)``, where
+   ``c`` is the fraction of random pairs of points at least ``far`` apart whose features agree:
+   features that tell few points apart (a poorly trained field) agree everywhere, and every
+   rotation would land points on agreeing ones. The identity scores about 1.
 4. Symmetry: when every step scores at least ``accept``, the symmetry is continuous (the orbit is
    sampled at ``orbit`` evenly spaced angles); otherwise each run of neighbouring accepted angles
    gives its best-scoring angle, a discrete turn. Only the identity accepted: no symmetry.
@@ -33,7 +36,13 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
-__all__ = ["CloudSymmetry", "SymmetrySearch", "find_cloud_symmetry", "symmetry_axis"]
+__all__ = [
+    "CloudSymmetry",
+    "SymmetrySearch",
+    "chance_agreement",
+    "find_cloud_symmetry",
+    "symmetry_axis",
+]
 
 
 @dataclass(frozen=True)
@@ -46,10 +55,16 @@ class SymmetrySearch:
         step_deg: angle step of the scored rotations, degrees (divides 360).
         reach_spacings: ``reach`` in median nearest-neighbour distances of the cloud.
         agree: least feature cosine for a moved point to count as landing on itself.
-        accept: least score of a symmetric rotation. On the series' trained clouds
-            (`benchmarks/cloud_symmetry.py`), away from the identity's neighbours the gadget
-            scores at most 0.07, the brick 0.59 at its 180-degree turn, the ring 0.78 or more
-            at every angle.
+        accept: least chance-corrected score of a symmetric rotation. On the series' trained
+            clouds (`benchmarks/cloud_symmetry.py`, 2026-12-18 models) the chance levels are
+            0.000 (gadget), 0.006 (brick) and 0.060 (ring); away from the identity's
+            neighbours the gadget scores at most 0.06, the brick 0.81 at its 180-degree turn,
+            the ring 0.91 or more at every angle. The one-stage gadget of the quick profile
+            (notebook 06), whose features are poor, scored 0.21-0.29 at every angle from 60 to
+            300 degrees before the correction, which accepted spurious turns (and cost 0.3 s of
+            RANSAC per image); its chance level is 0.17, and corrected its scores there are
+            0.05-0.14.
+        chance_pairs: random partners per searched point for the chance level.
         orbit: rotations sampled for a continuous symmetry (the identity included).
         max_points: most cloud points searched (the twins' cost grows with their square).
     """
@@ -62,6 +77,7 @@ class SymmetrySearch:
     accept: float = 0.25
     orbit: int = 72
     max_points: int = 2000
+    chance_pairs: int = 64
 
     def __post_init__(self) -> None:
         for name in ("far", "keep", "agree", "accept"):
@@ -77,6 +93,8 @@ class SymmetrySearch:
             raise ValueError(f"orbit must be at least 2, got {self.orbit}")
         if self.max_points < 8:
             raise ValueError(f"max_points must be at least 8, got {self.max_points}")
+        if self.chance_pairs < 1:
+            raise ValueError(f"chance_pairs must be at least 1, got {self.chance_pairs}")
 
 
 @dataclass
@@ -86,7 +104,9 @@ class CloudSymmetry:
     Attributes:
         axis: ``(3,)`` unit axis direction (object frame).
         centre: ``(3,)`` the axis point nearest the origin (mm).
-        angles_deg: ``(A,)`` the scored angles, degrees; scores: ``(A,)`` their scores in [0, 1].
+        angles_deg: ``(A,)`` the scored angles, degrees; scores: ``(A,)`` their chance-corrected
+            scores (at most 1; 0 or below: no better than chance).
+        chance: the fraction of random far pairs of points whose features agree.
         continuous: whether every scored angle was accepted.
         turns_deg: ``(S,)`` the symmetry's angles, 0 first: the ``orbit`` samples when continuous,
             the discrete turns otherwise (``[0]``: no symmetry found).
@@ -98,6 +118,7 @@ class CloudSymmetry:
     centre: np.ndarray
     angles_deg: np.ndarray
     scores: np.ndarray
+    chance: float
     continuous: bool
     turns_deg: np.ndarray
     chord_singular_values: np.ndarray
@@ -162,6 +183,29 @@ def symmetry_axis(
     return axis, on_planes - axis * (on_planes @ axis), singular
 
 
+def chance_agreement(
+    points: np.ndarray, unit: np.ndarray, searched: np.ndarray, search: SymmetrySearch
+) -> float:
+    """The fraction of random pairs of points at least ``far`` apart whose features agree.
+
+    Args:
+        points: ``(N, 3)`` cloud points (mm); unit: ``(N, F)`` their unit features.
+        searched: ``(Q,)`` indices of the points each paired with ``chance_pairs`` random
+            partners (seeded: the same cloud gives the same level).
+        search: the settings (``far``, ``agree``, ``chance_pairs``).
+
+    Returns:
+        The fraction in [0, 1] (0 when no pair is far enough apart).
+    """
+    partners = np.random.default_rng(0).integers(
+        0, len(points), (len(searched), search.chance_pairs)
+    )
+    distance = np.linalg.norm(points[searched][:, None] - points[partners], axis=-1)
+    far = distance >= search.far * np.ptp(points, axis=0).max()
+    cosine = np.einsum("qf,qkf->qk", unit[searched], unit[partners])
+    return float(np.count_nonzero(cosine[far] >= search.agree) / far.sum()) if far.any() else 0.0
+
+
 def find_cloud_symmetry(
     points: np.ndarray, features: np.ndarray, search: SymmetrySearch | None = None
 ) -> CloudSymmetry:
@@ -188,6 +232,7 @@ def find_cloud_symmetry(
     tree = cKDTree(points)
     reach = search.reach_spacings * float(np.median(tree.query(points[searched], k=2)[0][:, 1]))
     unit = _unit(features)
+    chance = chance_agreement(points, unit, searched, search)
     angles = np.arange(0.0, 360.0, search.step_deg)
     scores = np.empty(len(angles))
     for i, angle in enumerate(angles):
@@ -196,6 +241,7 @@ def find_cloud_symmetry(
         landed = np.isfinite(distance)
         cosine = (unit[searched][landed] * unit[nearest[landed]]).sum(axis=1)
         scores[i] = np.count_nonzero(cosine >= search.agree) / len(searched)
+    scores = (scores - chance) / (1.0 - chance) if chance < 1.0 else np.zeros_like(scores)
     accepted = scores >= search.accept
     accepted[0] = True
     continuous = bool(accepted.all())
@@ -203,7 +249,7 @@ def find_cloud_symmetry(
         turns = np.linspace(0.0, 360.0, search.orbit, endpoint=False)
     else:
         turns = np.array([0.0] + [angles[i] for i in _run_peaks(scores, accepted) if i != 0])
-    return CloudSymmetry(axis, centre, angles, scores, continuous, turns, singular)
+    return CloudSymmetry(axis, centre, angles, scores, chance, continuous, turns, singular)
 
 
 def _run_peaks(scores: np.ndarray, accepted: np.ndarray) -> list[int]:

@@ -3,7 +3,12 @@ import numpy as np
 import pytest
 from synthetic_clouds import box_surface, half_turn_features, smooth_features
 
-from nerffeat_lite.cloud_symmetry import SymmetrySearch, find_cloud_symmetry, symmetry_axis
+from nerffeat_lite.cloud_symmetry import (
+    SymmetrySearch,
+    chance_agreement,
+    find_cloud_symmetry,
+    symmetry_axis,
+)
 
 SPACING_MM = 3.0
 
@@ -68,6 +73,30 @@ def test_an_asymmetric_cloud_has_no_symmetry():
     assert found.scores[0] > 0.99  # the identity lands every point on itself
 
 
+def test_features_that_agree_everywhere_give_no_symmetry():
+    # An untrained field: nearly one feature everywhere, so every rotation lands each point on an
+    # agreeing one; only the chance correction tells this from a symmetry.
+    points = box_surface()
+    rng = np.random.default_rng(1)
+    features = np.ones((len(points), 12)) + 0.05 * rng.normal(size=(len(points), 12))
+    found = find_cloud_symmetry(points, features)
+    assert found.chance > 0.99
+    assert not found.found
+
+
+def test_the_chance_level_is_the_share_of_far_pairs_with_agreeing_features():
+    # Two features, drawn at random per point: a random partner agrees half the time.
+    points = box_surface()
+    rng = np.random.default_rng(2)
+    classes = rng.integers(0, 2, len(points))
+    features = np.eye(12)[classes]
+    searched = np.arange(0, len(points), 3)
+    chance = chance_agreement(points, features, searched, SymmetrySearch(chance_pairs=200))
+    assert abs(chance - 0.5) < 0.02
+    distinct = chance_agreement(points, np.eye(len(points)), searched, SymmetrySearch())
+    assert distinct == 0.0
+
+
 def test_copies_rotate_about_the_axis_with_the_identity_first():
     points, features = _annulus()
     found = find_cloud_symmetry(points, features, SymmetrySearch(orbit=8))
@@ -107,6 +136,7 @@ def test_the_axis_is_where_twins_are_turned_about():
         ({"orbit": 1}, "orbit"),
         ({"reach_spacings": 0.0}, "reach_spacings"),
         ({"max_points": 4}, "max_points"),
+        ({"chance_pairs": 0}, "chance_pairs"),
     ],
 )
 def test_bad_settings_are_named(settings, named):
