@@ -194,7 +194,15 @@ def preset(name: str) -> SeriesConfig:
             stage1_gate=QualityGate(psnr=22.0, iou=0.93),
             stage1_comparison_seconds=4.0,
             stage1_objects=("gadget",),
-            stage2=Stage2Config(steps=300, warmup_steps=20),
+            # 200 steps and the full profile's narrower U-Net before 2026-12-18
+            # (`Stage2Config.unet_widths`): the quick trainings give no poses on the symmetric
+            # objects either way, and notebooks 05 and 06 missed their 3 minutes. `python -m
+            # nerffeat_lite.series --profile quick --only 03 04 05 06`, empty cache, one run each:
+            # 300 steps, (40, 40, 64): 05 290 s, 06 208 s; (32, 32, 64): 263 / 196 s; with the
+            # chance-corrected symmetry search and notebook 05's pretrained row in the full
+            # profile only: 195 / 157 s; 200 steps: 163 / 126 s (in a slower phase of the
+            # machine: notebook 04 took 52 ms per image, 34 the run before).
+            stage2=Stage2Config(steps=200, warmup_steps=20, unet_widths=(32, 32, 64)),
             # IoU on crops centred on the object: lower since the wider default augmentation
             # (nerffeat_lite.augment.AugmentConfig), which raised the whole-image mask IoU.
             stage2_gate=CorrespondenceGate(accuracy=0.08, iou=0.45),
