@@ -190,6 +190,8 @@ class Stage2Config:
             )
         if self.max_seconds <= 0 or self.warmup_steps < 0:
             raise ValueError("max_seconds must be positive and warmup_steps non-negative")
+        if not self.background_context >= 1.0:
+            raise ValueError(f"background_context must be >= 1, got {self.background_context}")
         if isinstance(self.augment, dict):  # rebuilt from a checkpoint
             object.__setattr__(self, "augment", AugmentConfig(**self.augment))
         object.__setattr__(self, "unet_widths", tuple(self.unet_widths))

@@ -435,8 +435,10 @@ def test_a_checkpoint_from_before_the_norm_option_loads_as_groupnorm(tmp_path, s
     torch.testing.assert_close(loaded.cnn(images)[0], model.cnn(images)[0], rtol=0, atol=0)
 
 
-def test_unet_norm_and_mask_weights_are_checked():
+def test_unet_norm_mask_weights_and_background_context_are_checked():
     with pytest.raises(ValueError, match="unet_norm"):
         Stage2Config(unet_norm="layer")
     with pytest.raises(ValueError, match="mask_dice"):
         Stage2Config(mask_dice=-1.0)
+    with pytest.raises(ValueError, match="background_context"):
+        Stage2Config(background_context=0.5)
