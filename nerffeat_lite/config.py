@@ -15,6 +15,7 @@ from data_synth import SynthConfig
 from nerffeat_lite.inference import InferenceConfig
 from nerffeat_lite.stage1 import Stage1Config
 from nerffeat_lite.stage2 import Stage2Config
+from nerffeat_lite.unet import native_bfloat16
 
 __all__ = [
     "PROFILE_ENV",
@@ -25,6 +26,7 @@ __all__ = [
     "RenderConfig",
     "SeriesConfig",
     "from_environment",
+    "full_stage2",
     "preset",
 ]
 
@@ -175,6 +177,31 @@ class SeriesConfig:
     seed: int = 0
 
 
+def full_stage2() -> Stage2Config:
+    """The full profile's stage 2 on this machine's CPU: the finest U-Net that trains within the
+    3-minute target on 2 cores.
+
+    Where the CPU computes bfloat16 in hardware (`nerffeat_lite.unet.native_bfloat16`; the
+    U-Net then runs in it, ``unet_dtype="auto"``), the U-Net runs at the crop's full resolution
+    (``unet_stem_stride=1``), with widths (32, 48, 96), for 2400 steps. On 2 cores of an Intel
+    Xeon with AMX (2026-12-18, `benchmarks/stage2.py --steps N --set ...`, one run each, gadget):
+    the half-resolution default (`Stage2Config`) reached accuracy / mask IoU 0.881 / 0.901 in
+    80 s (0.931 / 0.931 with 3200 steps in 181 s, (64, 64, 128) 0.917 / 0.919 in 85 s, (128,
+    128, 256) 0.941 / 0.935 in 145 s); full resolution with (40, 40, 64) 0.887 / 0.943 in
+    137 s, with (32, 48, 96) 0.900 / 0.940 after 2000 steps (125 s) and **0.921 / 0.954** after
+    2400 (152 s; seed 1: 0.883 / 0.943 in 154 s). Most of the half-resolution mask's errors lie
+    within 2 px of the outline, where the full-resolution map is sharper.
+
+    Elsewhere bfloat16 is emulated and slow, a full-resolution U-Net step costs about 2.3 times
+    a half-resolution one in float32 (92 against 41 ms for a forward and backward pass of batch
+    8 on that Xeon), and the half-resolution `Stage2Config` defaults are kept: 1600 steps took
+    124-203 s of training on 2 AMD EPYC (Zen 1) cores, accuracy / IoU 0.908 / 0.911.
+    """
+    if native_bfloat16():
+        return Stage2Config(steps=2400, unet_widths=(32, 48, 96), unet_stem_stride=1)
+    return Stage2Config()
+
+
 def preset(name: str) -> SeriesConfig:
     """The ``quick`` or ``full`` configuration.
 
@@ -182,10 +209,11 @@ def preset(name: str) -> SeriesConfig:
         name: profile name.
 
     Returns:
-        The preset; ``quick`` keeps every gate meaningful with smaller counts.
+        The preset; ``quick`` keeps every gate meaningful with smaller counts. ``full``'s stage 2
+        depends on the CPU (`full_stage2`); ``quick``'s does not.
     """
     if name == "full":
-        return SeriesConfig(profile="full")
+        return SeriesConfig(profile="full", stage2=full_stage2())
     if name == "quick":
         return SeriesConfig(
             profile="quick",

@@ -2,7 +2,9 @@ import dataclasses
 
 import pytest
 
+import nerffeat_lite.config as config_module
 from nerffeat_lite.config import PROFILE_ENV, RenderConfig, from_environment, preset
+from nerffeat_lite.stage2 import Stage2Config
 
 
 def test_presets_differ_only_in_counts_and_share_the_dataset():
@@ -30,3 +32,14 @@ def test_an_experiment_is_a_one_line_replace():
     config = preset("full")
     changed = dataclasses.replace(config, render=dataclasses.replace(config.render, n_samples=7))
     assert changed.render.n_samples == 7 and config.render.n_samples != 7
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_full_stage2_runs_at_full_resolution_only_with_native_bfloat16(monkeypatch, native):
+    monkeypatch.setattr(config_module, "native_bfloat16", lambda: native)
+    full, quick = preset("full").stage2, preset("quick").stage2
+    if native:
+        assert (full.unet_stem_stride, full.unet_widths, full.steps) == (1, (32, 48, 96), 2400)
+    else:
+        assert full == Stage2Config()
+    assert quick.unet_stem_stride == Stage2Config().unet_stem_stride == 2
