@@ -138,10 +138,11 @@ class SeriesConfig:
         symmetry_gate: the recalls notebook 05 asserts for them (a floor under the target,
             ADD-S 0.90 on clean views with predicted masks); the asymmetric gadget's row is
             held to ``inference_gate`` there, as in notebook 04. None in both profiles: the
-            texture-less objects give few poses yet (brick and ring ADD-S 0.03 and 0.12, full).
+            texture-less objects give few poses yet (full profile, 2026-12-18: brick and ring
+            ADD-S 0.25 and 0.80 with the mask head's masks).
         symmetry_any_gate: the fraction of a symmetric object's matches that must lie on *some*
             symmetric copy of the true point (`nerffeat_lite.symmetry_bias`), and above the
-            regression baseline's (full: brick 0.29 vs 0.05, ring 0.95 vs 0.00).
+            regression baseline's (full, 2026-12-18: brick 0.33 vs 0.06, ring 0.93 vs 0.04).
         ablation_views: training-view counts of notebook 06's rows.
         ablation_mask_errors: segmentation errors of notebook 06's rows.
         ablation_gate: the recalls notebook 06's view and mask rows must keep (its reference
@@ -189,8 +190,9 @@ def full_stage2() -> Stage2Config:
     80 s (0.931 / 0.931 with 3200 steps in 181 s, (64, 64, 128) 0.917 / 0.919 in 85 s, (128,
     128, 256) 0.941 / 0.935 in 145 s); full resolution with (40, 40, 64) 0.887 / 0.943 in
     137 s, with (32, 48, 96) 0.900 / 0.940 after 2000 steps (125 s) and **0.921 / 0.954** after
-    2400 (152 s; seed 1: 0.883 / 0.943 in 154 s). Most of the half-resolution mask's errors lie
-    within 2 px of the outline, where the full-resolution map is sharper.
+    2400 (152 s; seed 1: 0.883 / 0.943 in 154 s). The half-resolution mask's errors lie along the
+    outline, where the full-resolution map is sharper (`benchmarks/mask_errors.py`, 40 clean test
+    crops: 158 wrong pixels per crop, 75 % within 2 px of the outline, against 71 and 83 %).
 
     Elsewhere bfloat16 is emulated and slow, a full-resolution U-Net step costs about 2.3 times
     a half-resolution one in float32 (92 against 41 ms for a forward and backward pass of batch
