@@ -179,8 +179,8 @@ class SeriesConfig:
 
 
 def full_stage2() -> Stage2Config:
-    """The full profile's stage 2 on this machine's CPU: the finest U-Net that trains within the
-    3-minute target on 2 cores.
+    """The full profile's stage 2 on this machine's CPU: a full-resolution U-Net where the CPU
+    trains one within the 3-minute target on 2 cores, the half-resolution defaults elsewhere.
 
     Where the CPU computes bfloat16 in hardware (`nerffeat_lite.unet.native_bfloat16`; the
     U-Net then runs in it, ``unet_dtype="auto"``), the U-Net runs at the crop's full resolution
