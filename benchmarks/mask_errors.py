@@ -23,7 +23,6 @@ import numpy as np
 from overrides import add_set_option, apply_overrides
 
 from data_synth import make_object
-from nerffeat_lite.bop import BopDataset
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
 from nerffeat_lite.pose_eval import CLEAN_VISIBILITY
@@ -94,19 +93,16 @@ def main() -> None:
         f"{args.object}: U-Net {stage2.unet_widths}, stem stride {stage2.unet_stem_stride}, "
         f"{stage2.steps} steps, {stage2.unet_dtype}, seed {config.seed}"
     )
-    frames = BopDataset(root, "test").frames(obj_id=obj_id)
-    clean = [
-        k
-        for k, f in enumerate(frames)
-        if (1.0 if f.visib_fract is None else f.visib_fract) >= CLEAN_VISIBILITY
-    ]
-    for name, split, index in (
-        ("clean test views", "test", clean),
-        ("training views", "train", None),
-    ):
-        views = load_views(root, obj_id, stage2.crop_size, segment=False, split=split)
-        if index is not None:
-            views = views.subset(index)
+    sets = (("clean test views", "test", CLEAN_VISIBILITY), ("training views", "train", 0.0))
+    for name, split, min_visib_fract in sets:
+        views = load_views(
+            root,
+            obj_id,
+            stage2.crop_size,
+            segment=False,
+            split=split,
+            min_visib_fract=min_visib_fract,
+        )
         _, logits = cnn_outputs(model, views.images)
         report(name, (logits > 0).numpy(), views.masks.numpy())
 
