@@ -1,14 +1,16 @@
 """Inference settings side by side: pose recalls and time per image of several InferenceConfigs.
 
 Usage: .venv/bin/python benchmarks/inference_variants.py [--object gadget] [--rounds 2] [--seed S]
-       --variant "rematch_pool=0" --variant "" [--variant "pnp.refine_error='reprojection'" ...]
+       [--set NAME=VALUE ...] --variant "rematch_pool=0" --variant ""
+       [--variant "pnp.refine_error='reprojection'" ...]
 
 Each ``--variant`` is a comma-separated list of ``NAME=VALUE`` overrides of the full profile's
 `InferenceConfig` (VALUE a Python literal; ``""`` is the profile itself; a dotted NAME reaches
 the PnP settings, ``pnp.iterations=500``). Loads (or trains) the
 object's full-profile models, builds the feature cloud once, and estimates every test image's pose
 with each variant, with the mask head's masks and with the dataset's (``--seed``: the models of
-another seed, trained if not cached, as `benchmarks/stage2.py --seed` caches them). The variants
+another seed, trained if not cached, as `benchmarks/stage2.py --seed` caches them; ``--set``: a
+Stage2Config field of the models to load, as `benchmarks/stage2.py --set` trains them). The variants
 alternate for ``--rounds`` rounds so that the machine's drifting load hits all alike (the recalls
 repeat exactly, RANSAC being seeded; the times do not). Prints ADD / ADD-S recall on clean and
 occluded views, AR on clean views, the clean views' median depth error (mm; positive: placed too
@@ -19,12 +21,13 @@ import argparse
 import dataclasses
 
 import numpy as np
-from overrides import apply_overrides
+from overrides import add_set_option, apply_overrides
 from trained import model_and_cloud
 
 from nerffeat_lite.config import preset
 from nerffeat_lite.inference import PoseEstimator
 from nerffeat_lite.pose_eval import evaluate_poses
+from nerffeat_lite.stage2 import Stage2Config
 
 
 def split_assignments(text: str) -> list[str]:
@@ -45,10 +48,12 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--variant", action="append", required=True)
     parser.add_argument("--seed", type=int, default=None, help="the profile's seed if omitted")
+    add_set_option(parser, Stage2Config)
     args = parser.parse_args()
     config = preset("full")
     if args.seed is not None:
         config = dataclasses.replace(config, seed=args.seed)
+    config = dataclasses.replace(config, stage2=apply_overrides(config.stage2, args.set, parser))
     variants = {
         text or "(profile)": apply_overrides(config.inference, split_assignments(text), parser)
         for text in args.variant

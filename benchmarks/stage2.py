@@ -7,7 +7,8 @@ Usage: .venv/bin/python benchmarks/stage2.py [--object gadget] [--steps N] [--th
 Fits (or loads from the cache) the full-profile stage 1 of the object, then trains stage 2 on its
 60 training views and reports, on the clean test views with their random backgrounds: the
 fraction of masked pixels whose best-matching cloud point lies within 0.1 diameter of the true
-surface point, the median match error, and the IoU of the mask head; for a symmetric object also
+surface point, the median match error, and the IoU of the mask head's mask (its largest
+component, as inference takes it; the raw positive logits beside it); for a symmetric object also
 the fraction within 0.1 diameter of the nearest symmetric image of the true point (the
 symmetries come from models_info, for this evaluation only). The held-out figures are
 also tracked during training (their time is excluded from the clock), and an untrained U-Net and
@@ -153,7 +154,7 @@ def main() -> None:
             ">=",
             "correspondence_accuracy",
         ),
-        ("mask-head IoU", metrics.mask_iou, ">=", "mask_iou"),
+        ("mask-head IoU (largest component)", metrics.mask_iou, ">=", "mask_iou"),
         ("stage-2 seconds (surface points + training)", seconds, "<=", "seconds"),
     ]
     for name, value, relation, key in rows:
@@ -161,6 +162,7 @@ def main() -> None:
         met = value >= target if relation == ">=" else value <= target
         verdict = "met" if met else "NOT met"
         print(f"  {name:44s} {value:8.3f}   target {relation} {target:g}: {verdict}")
+    print(f"  mask-head IoU of every positive logit: {metrics.mask_iou_raw:.3f}")
     print(f"  median match error: {metrics.median_error_mm:.1f} mm (diameter {diameter:.1f} mm)")
     if symmetric:
         print(

@@ -184,7 +184,8 @@ def full_stage2() -> Stage2Config:
 
     Where the CPU computes bfloat16 in hardware (`nerffeat_lite.unet.native_bfloat16`; the
     U-Net then runs in it, ``unet_dtype="auto"``), the U-Net runs at the crop's full resolution
-    (``unet_stem_stride=1``), with widths (32, 48, 96), for 2400 steps. On 2 cores of an Intel
+    (``unet_stem_stride=1``), with widths (32, 48, 96), for 2400 steps, its mask loss's Dice term
+    weighted 1.5 (``mask_dice``). On 2 cores of an Intel
     Xeon with AMX (2026-12-18, `benchmarks/stage2.py --steps N --set ...`, one run each, gadget):
     the half-resolution default (`Stage2Config`) reached accuracy / mask IoU 0.881 / 0.901 in
     80 s (0.931 / 0.931 with 3200 steps in 181 s, (64, 64, 128) 0.917 / 0.919 in 85 s, (128,
@@ -193,6 +194,21 @@ def full_stage2() -> Stage2Config:
     2400 (152 s; seed 1: 0.883 / 0.943 in 154 s). The half-resolution mask's errors lie along the
     outline, where the full-resolution map is sharper (`benchmarks/mask_errors.py`, 40 clean test
     crops: 158 wrong pixels per crop, 75 % within 2 px of the outline, against 71 and 83 %).
+    The Dice weight trades the mask against the features, which share the U-Net's finest
+    channels. Seeds 0 / 1 / 2 (`benchmarks/stage2.py --seed S --set mask_dice=W`, then
+    `benchmarks/inference_variants.py --seed S --set mask_dice=W --variant ""`), accuracy; mask
+    IoU (largest component); ADD clean / occluded with the mask head's masks:
+
+    ====  =====================  =====================  ==========================
+    Dice  accuracy               IoU                    ADD clean / occluded
+    ====  =====================  =====================  ==========================
+    1     0.921 / 0.883 / 0.917  0.957 / 0.950 / 0.952  1.00 / 0.88 / 1.00, 0.95 / 0.90 / 0.85
+    1.5   0.905 / 0.882 / 0.916  0.961 / 0.955 / 0.957  0.97 / 0.93 / 1.00, 0.80 / 0.85 / 0.85
+    2     0.900 / 0.870 / 0.895  0.964 / 0.959 / 0.958  0.97 / 0.90 / 0.97, 0.70 / 0.80 / 0.80
+    ====  =====================  =====================  ==========================
+
+    1.5 keeps the IoU target on every seed with a margin and costs occluded poses that stay
+    above their target (0.70); 2 costs twice as many.
 
     Elsewhere bfloat16 is emulated and slow, a full-resolution U-Net step costs about 2.3 times
     a half-resolution one in float32 (92 against 41 ms for a forward and backward pass of batch
@@ -200,7 +216,7 @@ def full_stage2() -> Stage2Config:
     124-203 s of training on 2 AMD EPYC (Zen 1) cores, accuracy / IoU 0.908 / 0.911.
     """
     if native_bfloat16():
-        return Stage2Config(steps=2400, unet_widths=(32, 48, 96), unet_stem_stride=1)
+        return Stage2Config(steps=2400, unet_widths=(32, 48, 96), unet_stem_stride=1, mask_dice=1.5)
     return Stage2Config()
 
 

@@ -55,6 +55,7 @@ import torch
 from nerffeat_lite.cameras import invert_pose
 from nerffeat_lite.cloud_symmetry import CloudSymmetry, SymmetrySearch, find_cloud_symmetry
 from nerffeat_lite.crops import SquareCrop, crop_image, crop_mask, square_crop_around_mask
+from nerffeat_lite.mask_head import head_mask
 from nerffeat_lite.matching import best_matches
 from nerffeat_lite.pnp import PnPConfig, PnPResult, solve_pnp
 from nerffeat_lite.rematch import rematch_pose
@@ -69,7 +70,6 @@ __all__ = [
     "InferenceConfig",
     "PoseEstimator",
     "PosePrediction",
-    "largest_component",
     "object_points",
 ]
 
@@ -309,17 +309,6 @@ def _uncrop_mask(mask_in_crop: np.ndarray, crop: SquareCrop, shape: tuple[int, i
     ).astype(bool)
 
 
-def largest_component(mask: np.ndarray) -> np.ndarray:
-    """The largest 8-connected component of a boolean mask (empty stays empty)."""
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(
-        mask.astype(np.uint8), connectivity=8
-    )
-    if count <= 1:
-        return np.zeros_like(mask, dtype=bool)
-    biggest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-    return labels == biggest
-
-
 class PoseEstimator:
     """Estimate object poses from images with a trained stage-2 model and its feature cloud.
 
@@ -419,7 +408,7 @@ class PoseEstimator:
         crop = square_crop_around_mask(mask, self.crop_size, self.config.margin)
         for _ in range(self.config.mask_refinements if predicted else 0):
             logits = self._mask_logits(crop_image(image, crop))
-            refined = _uncrop_mask(largest_component(logits.numpy() > 0), crop, mask.shape)
+            refined = _uncrop_mask(head_mask(logits.numpy()), crop, mask.shape)
             if not refined.any():  # no object in the crop, or only past the image's border
                 break
             mask = refined
@@ -522,10 +511,10 @@ class PoseEstimator:
         height, width = image.shape[:2]
         scale = self.config.mask_scale
         if scale == 1.0:
-            return largest_component(self._mask_logits(image).numpy() > 0)
+            return head_mask(self._mask_logits(image).numpy())
         small = (max(1, round(width * scale)), max(1, round(height * scale)))
         logits = self._mask_logits(cv2.resize(image, small, interpolation=cv2.INTER_AREA)).numpy()
-        return largest_component(cv2.resize(logits, (width, height)) > 0)
+        return head_mask(cv2.resize(logits, (width, height)))
 
     def correspondences(
         self, features: torch.Tensor, mask_logits: torch.Tensor

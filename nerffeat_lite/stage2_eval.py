@@ -7,7 +7,9 @@ the largest dot product with the pixel's CNN feature; it is correct when that po
 ``0.1`` diameters of the true surface point, which comes from the ground-truth depth
 (``x = o + z d`` on the pixel's z-normalised ray, in the anchor frame). Given the object's
 symmetries (evaluation only: training never reads them), the match may instead lie near any
-symmetric image of the true point (``symmetric_accuracy``).
+symmetric image of the true point (``symmetric_accuracy``). The mask IoU scores the mask the
+pipeline takes from the head (`nerffeat_lite.mask_head.head_mask`: the largest component of the
+positive logits), and the raw ``logit > 0`` beside it.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy as np
 import torch
 
 from nerffeat_lite.cameras import camera_rays, pixel_grid
+from nerffeat_lite.mask_head import head_mask
 from nerffeat_lite.matching import best_matches
 from nerffeat_lite.stage2 import Stage2Model
 from nerffeat_lite.surface import SurfaceMaps, thin_points
@@ -82,7 +85,9 @@ class Stage2Metrics:
     Attributes:
         correspondence_accuracy: fraction of masked pixels (with depth) of all views whose
             best-matching cloud point is within ``threshold`` diameters of the true point.
-        mask_iou: mean over views of the IoU of ``mask logit > 0`` with the visible mask.
+        mask_iou: mean over views of the IoU with the visible mask of the head's mask
+            (`nerffeat_lite.mask_head.head_mask`, as inference uses it).
+        mask_iou_raw: the same for ``mask logit > 0`` (every component).
         median_error_mm: median distance between matched and true points.
         per_view_accuracy: ``(N,)`` correspondence accuracy of each view.
         symmetric_accuracy: the fraction whose match lies within the threshold of the nearest
@@ -91,6 +96,7 @@ class Stage2Metrics:
 
     correspondence_accuracy: float
     mask_iou: float
+    mask_iou_raw: float
     median_error_mm: float
     per_view_accuracy: np.ndarray
     symmetric_accuracy: float | None = None
@@ -100,6 +106,7 @@ class Stage2Metrics:
         return {
             "correspondence_accuracy": self.correspondence_accuracy,
             "mask_iou": self.mask_iou,
+            "mask_iou_raw": self.mask_iou_raw,
             "median_error_mm": self.median_error_mm,
         } | (
             {}
@@ -117,6 +124,10 @@ def true_surface_points(views: PosedViews) -> torch.Tensor:
     origins, directions = camera_rays(views.K, views.world_to_camera, pixels)
     depth = views.depths.reshape(n, -1, 1).double()
     return (origins + depth * directions).reshape(n, size, size, 3).float()
+
+
+def _iou(predicted: torch.Tensor, truth: torch.Tensor) -> float:
+    return float((predicted & truth).sum() / (predicted | truth).sum().clamp_min(1))
 
 
 @torch.no_grad()
@@ -158,7 +169,7 @@ def evaluate_stage2(
             raise ValueError(f"symmetries must have shape (S, 4, 4), got {symmetries.shape}")
         anchor = model.stage1.anchor.double().numpy()
         in_anchor = torch.as_tensor(anchor @ symmetries @ np.linalg.inv(anchor)).float()
-    per_view, errors, ious, symmetric_errors = [], [], [], []
+    per_view, errors, ious, raw_ious, symmetric_errors = [], [], [], [], []
     for view_features, view_logits, mask, depth, true_points in zip(
         features, logits, views.masks, views.depths, truth, strict=True
     ):
@@ -173,12 +184,13 @@ def evaluate_stage2(
             )  # (S, P, 3)
             symmetric_errors.append((cloud_world[best] - images).norm(dim=-1).amin(dim=0))
         per_view.append(float((distance < threshold * diameter_mm).float().mean()))
-        predicted = view_logits > 0
-        ious.append(float((predicted & mask).sum() / (predicted | mask).sum().clamp_min(1)))
+        ious.append(_iou(torch.from_numpy(head_mask(view_logits.float().numpy())), mask))
+        raw_ious.append(_iou(view_logits > 0, mask))
     errors = torch.cat(errors)
     return Stage2Metrics(
         correspondence_accuracy=float((errors < threshold * diameter_mm).float().mean()),
         mask_iou=float(np.mean(ious)),
+        mask_iou_raw=float(np.mean(raw_ious)),
         median_error_mm=float(errors.median()),
         per_view_accuracy=np.array(per_view),
         symmetric_accuracy=None

@@ -39,7 +39,8 @@ def test_full_stage2_runs_at_full_resolution_only_with_native_bfloat16(monkeypat
     monkeypatch.setattr(config_module, "native_bfloat16", lambda: native)
     full, quick = preset("full").stage2, preset("quick").stage2
     if native:
-        assert (full.unet_stem_stride, full.unet_widths, full.steps) == (1, (32, 48, 96), 2400)
+        settings = (full.unet_stem_stride, full.unet_widths, full.steps, full.mask_dice)
+        assert settings == (1, (32, 48, 96), 2400, 1.5)
     else:
         assert full == Stage2Config()
     assert quick.unet_stem_stride == Stage2Config().unet_stem_stride == 2

@@ -16,8 +16,8 @@ from nerffeat_lite.inference import (
     PoseEstimator,
     PosePrediction,
     _uncrop_mask,
-    largest_component,
 )
+from nerffeat_lite.mask_head import largest_component
 from nerffeat_lite.pnp import solve_pnp
 from nerffeat_lite.stage1 import Stage1Config, Stage1Model
 from nerffeat_lite.stage2 import Stage2Config, Stage2Model
@@ -50,15 +50,6 @@ def test_cloud_is_transferred_exactly_into_the_object_frame():
     cloud = FeatureCloud(points=normalised.float(), features=torch.randn(50, 12))
     estimator = PoseEstimator(_model(anchor, bounds), cloud)
     np.testing.assert_allclose(estimator.cloud_points, object_points.numpy(), atol=1e-3)
-
-
-def test_largest_component_keeps_only_the_biggest_blob():
-    mask = np.zeros((10, 10), dtype=bool)
-    mask[1:3, 1:3] = True  # 4 pixels
-    mask[5:9, 4:9] = True  # 20 pixels
-    kept = largest_component(mask)
-    assert kept.sum() == 20 and kept[5:9, 4:9].all()
-    assert not largest_component(np.zeros((4, 4), dtype=bool)).any()
 
 
 def test_no_mask_means_no_pose_not_an_error():

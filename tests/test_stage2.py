@@ -1,6 +1,7 @@
 import copy
 import dataclasses
 
+import cv2
 import numpy as np
 import pytest
 import torch
@@ -202,6 +203,18 @@ def test_evaluation_figures_are_in_range(dataset, trained, views, surfaces):
     assert 0.0 <= metrics.correspondence_accuracy <= 1.0
     assert 0.0 <= metrics.mask_iou <= 1.0
     assert metrics.per_view_accuracy.shape == (len(held_out),)
+    # The IoUs, recomputed here: every positive logit (raw) and its largest 8-connected component.
+    _, logits = cnn_outputs(model, held_out.images)
+    raw, largest = [], []
+    for view_logits, mask in zip(logits.float().numpy(), held_out.masks.numpy(), strict=True):
+        positive = view_logits > 0
+        _, labels = cv2.connectedComponents(positive.astype(np.uint8), connectivity=8)
+        areas = np.bincount(labels[positive], minlength=2)
+        kept = labels == int(np.argmax(areas[1:])) + 1 if positive.any() else positive
+        raw.append((positive & mask).sum() / max((positive | mask).sum(), 1))
+        largest.append((kept & mask).sum() / max((kept | mask).sum(), 1))
+    assert metrics.mask_iou_raw == pytest.approx(np.mean(raw), abs=1e-6)
+    assert metrics.mask_iou == pytest.approx(np.mean(largest), abs=1e-6)
 
 
 def test_symmetric_accuracy_matches_an_object_frame_computation(dataset, trained, views, surfaces):
