@@ -18,16 +18,13 @@ far; reads the ground-truth poses) and the median ms per image by step. Asserts 
 """
 
 import argparse
-import dataclasses
 
 import numpy as np
-from overrides import add_set_option, apply_overrides
+from overrides import add_model_options, apply_overrides, model_config
 from trained import model_and_cloud
 
-from nerffeat_lite.config import preset
 from nerffeat_lite.inference import PoseEstimator
 from nerffeat_lite.pose_eval import evaluate_poses
-from nerffeat_lite.stage2 import Stage2Config
 
 
 def split_assignments(text: str) -> list[str]:
@@ -47,13 +44,9 @@ def main() -> None:
     parser.add_argument("--object", default="gadget")
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--variant", action="append", required=True)
-    parser.add_argument("--seed", type=int, default=None, help="the profile's seed if omitted")
-    add_set_option(parser, Stage2Config)
+    add_model_options(parser)
     args = parser.parse_args()
-    config = preset("full")
-    if args.seed is not None:
-        config = dataclasses.replace(config, seed=args.seed)
-    config = dataclasses.replace(config, stage2=apply_overrides(config.stage2, args.set, parser))
+    config = model_config(args, parser)
     variants = {
         text or "(profile)": apply_overrides(config.inference, split_assignments(text), parser)
         for text in args.variant

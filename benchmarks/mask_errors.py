@@ -16,17 +16,14 @@ from context. The lowest IoUs show whether a few views dominate. Prints figures;
 """
 
 import argparse
-import dataclasses
 
 import cv2
 import numpy as np
-from overrides import add_set_option, apply_overrides
+from overrides import add_model_options, model_config
 
 from data_synth import make_object
 from nerffeat_lite.cache import synthetic_dataset
-from nerffeat_lite.config import preset
 from nerffeat_lite.pose_eval import CLEAN_VISIBILITY
-from nerffeat_lite.stage2 import Stage2Config
 from nerffeat_lite.stage2_artifacts import stage2_model
 from nerffeat_lite.stage2_eval import cnn_outputs
 from nerffeat_lite.views import load_views
@@ -79,13 +76,10 @@ def report(name: str, predicted: np.ndarray, truth: np.ndarray) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--object", default="gadget")
-    parser.add_argument("--seed", type=int, default=None, help="the profile's seed if omitted")
-    add_set_option(parser, Stage2Config)
+    add_model_options(parser)
     args = parser.parse_args()
-    config = preset("full")
-    if args.seed is not None:
-        config = dataclasses.replace(config, seed=args.seed)
-    stage2 = apply_overrides(config.stage2, args.set, parser)
+    config = model_config(args, parser)
+    stage2 = config.stage2
     root = synthetic_dataset(config.data)
     obj_id = make_object(args.object).obj_id
     model, _ = stage2_model(root, obj_id, config.stage1, stage2, seed=config.seed)

@@ -4,6 +4,9 @@ import argparse
 import ast
 import dataclasses
 
+from nerffeat_lite.config import SeriesConfig, preset
+from nerffeat_lite.stage2 import Stage2Config
+
 
 def add_set_option(parser: argparse.ArgumentParser, settings: type) -> None:
     """Add a repeatable ``--set NAME=VALUE`` option for the fields of ``settings``."""
@@ -43,3 +46,18 @@ def _replace(settings, path: list[str], value, assignment: str, parser: argparse
         return dataclasses.replace(settings, **{head: value})
     except ValueError as error:
         parser.error(f"--set {assignment}: {error}")
+
+
+def add_model_options(parser: argparse.ArgumentParser) -> None:
+    """Add ``--seed S`` and ``--set NAME=VALUE`` (Stage2Config fields): which full-profile models
+    a benchmark loads (or trains), as `benchmarks/stage2.py --seed S --set ...` caches them."""
+    parser.add_argument("--seed", type=int, default=None, help="the profile's seed if omitted")
+    add_set_option(parser, Stage2Config)
+
+
+def model_config(args: argparse.Namespace, parser: argparse.ArgumentParser) -> SeriesConfig:
+    """The full profile with `add_model_options`' seed and Stage2Config overrides applied."""
+    config = preset("full")
+    if args.seed is not None:
+        config = dataclasses.replace(config, seed=args.seed)
+    return dataclasses.replace(config, stage2=apply_overrides(config.stage2, args.set, parser))
