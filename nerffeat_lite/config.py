@@ -208,7 +208,9 @@ def full_stage2() -> Stage2Config:
     ====  =====================  =====================  ==========================
 
     1.5 keeps the IoU target on every seed with a margin and costs occluded poses that stay
-    above their target (0.70); 2 costs twice as many.
+    above their target (0.70); 2 costs twice as many. These models upsampled bilinearly in the
+    U-Net's decoder; the nearest-neighbour decoder used since is as good and 7 % faster
+    (`nerffeat_lite.stage2.Stage2Config.unet_upsample`).
 
     Elsewhere bfloat16 is emulated and slow, a full-resolution U-Net step costs about 2.3 times
     a half-resolution one in float32 (92 against 41 ms for a forward and backward pass of batch

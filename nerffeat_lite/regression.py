@@ -87,7 +87,14 @@ def fit_regression(
     surfaces = (
         surfaces if surfaces is not None else surface_maps(stage1, views, config.surface_samples)
     )
-    cnn = UNet(3, config.unet_widths, config.unet_stem_stride, config.unet_dtype, config.unet_norm)
+    cnn = UNet(
+        3,
+        config.unet_widths,
+        config.unet_stem_stride,
+        config.unet_dtype,
+        config.unet_norm,
+        config.unet_upsample,
+    )
     model = RegressionModel(stage1, cnn, config)
     optimizer = torch.optim.Adam(
         [{"params": list(model.cnn.parameters()), "lr": config.lr_cnn, "peak": config.lr_cnn}]

@@ -31,7 +31,7 @@ from nerffeat_lite.mask_loss import mask_loss
 from nerffeat_lite.prefetch import batch_stream
 from nerffeat_lite.stage1 import Stage1Model
 from nerffeat_lite.surface import SurfaceMaps, surface_maps
-from nerffeat_lite.unet import COMPUTE_DTYPES, NORMS, UNet, native_bfloat16
+from nerffeat_lite.unet import COMPUTE_DTYPES, NORMS, UPSAMPLINGS, UNet, native_bfloat16
 from nerffeat_lite.views import PosedViews
 
 __all__ = [
@@ -106,6 +106,16 @@ class Stage2Config:
             unet_norm=...`): BatchNorm reached correspondence accuracy 0.871 and mask IoU 0.861
             against 0.785 / 0.794 for GroupNorm (notebook 03's earlier clean run), its steps
             about 5 % slower (a U-Net forward + backward 64-69 vs 60-65 ms, side by side).
+        unet_upsample: how the U-Net's decoder doubles its maps (`nerffeat_lite.unet.UNet`):
+            ``"nearest"`` or ``"bilinear"``. Nearest is as good and cheaper. On a Xeon with AMX,
+            full profile, gadget (`benchmarks/stage2.py --seed S --set "unet_upsample='...'"`),
+            seeds 0 / 1 / 2: accuracy 0.903 / 0.896 / 0.909 and mask IoU 0.960 / 0.958 / 0.956
+            against bilinear's 0.905 / 0.882 / 0.916 and 0.961 / 0.955 / 0.957; ADD clean /
+            occluded with the mask head's masks (`benchmarks/inference_variants.py --seed S
+            --variant ""`) 0.97-0.95-0.97 / 0.85-0.85-0.80 against 0.97-0.93-1.00 /
+            0.80-0.85-0.85. Seed 0 run after bilinear on the same machine: 170.9 against 184.2 s
+            of stage 2; a whole step (batches made beforehand, five alternating rounds) 57.2
+            against 64.0 ms.
         siren_width, siren_layers, siren_omega0: feature field (the paper's code: 256, 2, 30;
             omega0 = 10 gives smoother initial features that a CNN learns faster: measured
             correspondence accuracy 0.27 vs 0.19 after 600 steps on the gadget). Width 128
@@ -153,6 +163,7 @@ class Stage2Config:
     unet_stem_stride: int = 2
     unet_dtype: str = "auto"
     unet_norm: str = "batch"
+    unet_upsample: str = "nearest"
     siren_width: int = 128
     siren_layers: int = 2
     siren_omega0: float = 10.0
@@ -184,6 +195,10 @@ class Stage2Config:
             )
         if self.unet_norm not in NORMS:
             raise ValueError(f"unet_norm must be one of {NORMS}, got {self.unet_norm!r}")
+        if self.unet_upsample not in UPSAMPLINGS:
+            raise ValueError(
+                f"unet_upsample must be one of {UPSAMPLINGS}, got {self.unet_upsample!r}"
+            )
         if self.mask_weight < 0 or self.mask_dice < 0:
             raise ValueError(
                 f"mask_weight and mask_dice must be >= 0, got {self.mask_weight}, {self.mask_dice}"
@@ -314,6 +329,7 @@ def _initial_model(stage1: Stage1Model, config: Stage2Config) -> Stage2Model:
             config.unet_stem_stride,
             config.unet_dtype,
             config.unet_norm,
+            config.unet_upsample,
         ),
         config=config,
     )

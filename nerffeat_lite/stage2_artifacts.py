@@ -79,7 +79,9 @@ def load_stage2(path: str | Path, stage1: Stage1Model | None = None) -> Stage2Mo
     with rebuilding(path):
         cnn_config = dict(payload["cnn_config"])
         cnn_config.setdefault("norm", "group")  # written before the option: GroupNorm
-        config = Stage2Config(**{"unet_norm": cnn_config["norm"], **payload["config"]})
+        cnn_config.setdefault("upsample", "bilinear")  # likewise
+        written = {"unet_norm": cnn_config["norm"], "unet_upsample": cnn_config["upsample"]}
+        config = Stage2Config(**{**written, **payload["config"]})
         feature_field = SirenField(**payload["feature_field_config"])
         feature_field.load_state_dict(payload["feature_field_state"])
         cnn_config["compute_dtype"] = runnable_dtype(cnn_config.get("compute_dtype", "float32"))

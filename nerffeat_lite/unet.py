@@ -24,6 +24,7 @@ import torch.nn.functional as F
 __all__ = [
     "COMPUTE_DTYPES",
     "NORMS",
+    "UPSAMPLINGS",
     "FirstBatchNorm2d",
     "UNet",
     "native_bfloat16",
@@ -32,6 +33,7 @@ __all__ = [
 
 COMPUTE_DTYPES = ("float32", "bfloat16")
 NORMS = ("batch", "group")
+UPSAMPLINGS = ("bilinear", "nearest")
 
 
 def native_bfloat16() -> bool:
@@ -103,6 +105,13 @@ class UNet(torch.nn.Module):
             and much slower on CPUs without (`native_bfloat16`).
         norm: ``"batch"`` (BatchNorm) or ``"group"`` (GroupNorm, the default, which checkpoints
             written before this option hold); see the module docstring.
+        upsample: how the decoder doubles a map's resolution before its skip connection:
+            ``"bilinear"`` (the default, which checkpoints written before this option hold) or
+            ``"nearest"`` (each value repeated 2 x 2; the 3x3 convolutions that follow smooth
+            it). The final upsampling to the input size (``stem_stride`` > 1) stays bilinear.
+            Nearest's backward pass is a sum over 2 x 2 blocks, bilinear's a scatter: on a Xeon
+            with AMX (bfloat16, channels-last, batch 8, two threads) forward + backward of the
+            (32, 48, 96) U-Net's two upsamplings took 3.5 ms against 11.7 ms.
 
     Example:
         >>> net = UNet(feature_dim=12, widths=(8, 16))
@@ -118,6 +127,7 @@ class UNet(torch.nn.Module):
         stem_stride: int = 1,
         compute_dtype: str = "float32",
         norm: str = "group",
+        upsample: str = "bilinear",
     ):
         super().__init__()
         widths = tuple(int(w) for w in widths)
@@ -131,8 +141,10 @@ class UNet(torch.nn.Module):
             raise ValueError(f"compute_dtype must be one of {COMPUTE_DTYPES}: {compute_dtype!r}")
         if norm not in NORMS:
             raise ValueError(f"norm must be one of {NORMS}, got {norm!r}")
+        if upsample not in UPSAMPLINGS:
+            raise ValueError(f"upsample must be one of {UPSAMPLINGS}, got {upsample!r}")
         self.feature_dim, self.widths, self.stem_stride = feature_dim, widths, stem_stride
-        self.compute_dtype, self.norm = compute_dtype, norm
+        self.compute_dtype, self.norm, self.upsample = compute_dtype, norm, upsample
         self.stem = (
             torch.nn.Conv2d(3, widths[0], 3, stride=stem_stride, padding=1)
             if stem_stride > 1
@@ -169,6 +181,7 @@ class UNet(torch.nn.Module):
             "stem_stride": self.stem_stride,
             "compute_dtype": self.compute_dtype,
             "norm": self.norm,
+            "upsample": self.upsample,
         }
 
     def strided_outputs(self, images: torch.Tensor) -> torch.Tensor:
@@ -194,7 +207,8 @@ class UNet(torch.nn.Module):
                 x = block(x)
                 skips.append(x)
             for block, skip in zip(self.decoder, reversed(skips[:-1]), strict=True):
-                x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
+                align = False if self.upsample == "bilinear" else None
+                x = F.interpolate(x, size=skip.shape[-2:], mode=self.upsample, align_corners=align)
                 x = block(torch.cat([x, skip], dim=1))
             return self.head(x).float()
 

@@ -54,6 +54,27 @@ def test_a_strided_stem_runs_the_levels_at_half_resolution():
     assert UNet(3, (4, 8), stem_stride=2).config()["stem_stride"] == 2
 
 
+@pytest.mark.parametrize("upsample", ["nearest", "bilinear"])
+def test_the_decoder_doubles_the_coarser_map_by_the_chosen_interpolation(upsample):
+    net = UNet(feature_dim=3, widths=(4, 8), upsample=upsample).eval()
+    coarse, decoder_input = [], []
+    net.encoder[1].register_forward_hook(lambda module, args, out: coarse.append(out))
+    net.decoder[0].register_forward_hook(lambda module, args, out: decoder_input.append(args[0]))
+    net(torch.rand(2, 3, 12, 10))
+    upsampled = decoder_input[0][:, :8]  # the skip's 4 channels follow
+    if upsample == "nearest":  # each value repeated over a 2 x 2 block
+        expected = coarse[0].repeat_interleave(2, dim=2).repeat_interleave(2, dim=3)
+    else:  # interior values: 3/4 of the nearer and 1/4 of the farther coarse value per axis
+        c = coarse[0]
+        rows = 0.75 * c[:, :, 1:2] + 0.25 * c[:, :, 0:1]  # output row 2: coarse rows 1 and 0
+        expected = (0.75 * rows[..., 1:2] + 0.25 * rows[..., 0:1]).expand(-1, -1, 1, 1)
+        upsampled = upsampled[:, :, 2:3, 2:3]
+    torch.testing.assert_close(upsampled, expected)
+    assert UNet(3, (4, 8), upsample=upsample).config()["upsample"] == upsample
+    with pytest.raises(ValueError, match="upsample"):
+        UNet(3, (4, 8), upsample="bicubic")
+
+
 @pytest.mark.parametrize("norm", ["group", "batch"])
 def test_bfloat16_compute_gives_float32_outputs_close_to_the_float32_network(norm):
     torch.manual_seed(0)
