@@ -61,8 +61,11 @@ def info_nce(
     positive_logits = (queries * positives).sum(-1, keepdim=True)  # (B, P, 1)
     negative_logits = queries @ negatives.transpose(1, 2)  # (B, P, J)
     logits = torch.cat([positive_logits, negative_logits], dim=-1)
-    # The positive is class 0 of each row: the loss is logsumexp(logits) - logit_0.
-    per_pixel = torch.logsumexp(logits, dim=-1) - logits[..., 0]
+    # The positive is class 0 of each row: the loss is logsumexp(logits) - logit_0, i.e. minus
+    # the log-softmax at 0; log_softmax's fused forward and backward passes are cheaper than
+    # logsumexp's (a full-profile stage-2 step on a Xeon with AMX, batches made beforehand:
+    # median 51.3 against 54.3 ms over five alternating rounds of 25 steps).
+    per_pixel = -torch.log_softmax(logits, dim=-1)[..., 0]
     if weights is None:
         return per_pixel.mean()
     if weights.shape != per_pixel.shape:
