@@ -1,24 +1,30 @@
-"""Stage-2 step time: where the features are sampled, and the U-Net's memory layout.
+"""Stage-2 step time: where the features are sampled, the U-Net's layout and decoder, the loss.
 
 Usage: .venv/bin/python benchmarks/stage2_step.py [--object gadget] [--steps 25] [--rounds 4]
        [--threads 1]
 
 One full-profile training step (U-Net, feature field, InfoNCE + mask loss, backward, Adam) on
-batches made beforehand (the augmentation is left out, as the batch worker makes it), three ways:
+batches made beforehand (the augmentation is left out, as the batch worker makes it), five ways:
 
 - ``upsampled``: `UNet.forward` (all 13 output channels upsampled to the crop size), then
   `sample_features` at the pixels (what stage 2 did before);
 - ``strided, contiguous``: `nerffeat_lite.stage2.cnn_outputs_at` (features sampled from the output
   before the upsampling, only the mask channel upsampled), the U-Net in the contiguous (NCHW)
   layout (what stage 2 did before 2026-12-18);
-- ``strided``: the same in the channels-last layout (`UNet.use_channels_last`; what stage 2 does).
+- ``strided``: the same in the channels-last layout (`UNet.use_channels_last`; what stage 2 does);
+- ``bilinear decoder``: ``strided`` with the U-Net's decoder upsampling bilinearly
+  (``Stage2Config.unet_upsample``; nearest is the default since 2026-12-18);
+- ``logsumexp InfoNCE``: ``strided`` with the loss computed as ``logsumexp(logits) - logit_0``
+  (what `nerffeat_lite.infonce.info_nce` did before 2026-12-18; the same loss up to rounding).
 
-All three give the same features at integer pixels (tests/test_stage2.py, tests/test_unet.py).
+The first three give the same features at integer pixels (tests/test_stage2.py,
+tests/test_unet.py).
 Rounds alternate so that the machine's drifting load hits all alike. Prints ms per step; asserts
 nothing.
 """
 
 import argparse
+import dataclasses
 import time
 
 import torch
@@ -38,6 +44,13 @@ from nerffeat_lite.stage2 import (
 )
 from nerffeat_lite.surface import surface_maps
 from nerffeat_lite.views import load_views
+
+
+def logsumexp_info_nce(queries, positives, negatives, weights):
+    """InfoNCE as `info_nce` computed it before 2026-12-18 (shared negatives)."""
+    logits = torch.cat([(queries * positives).sum(-1, keepdim=True), queries @ negatives.T], dim=-1)
+    per_pixel = torch.logsumexp(logits, dim=-1) - logits[..., 0]
+    return (per_pixel * weights).sum() / weights.sum().clamp_min(1e-12)
 
 
 def upsampled_outputs_at(cnn, images, pixels):
@@ -67,8 +80,17 @@ def main() -> None:
         "upsampled": upsampled_outputs_at,
         "strided, contiguous": cnn_outputs_at,
         "strided": cnn_outputs_at,
+        "bilinear decoder": cnn_outputs_at,
+        "logsumexp InfoNCE": cnn_outputs_at,
     }
-    models = {name: untrained_stage2(stage1, settings, config.seed) for name in ways}
+    losses = {name: info_nce for name in ways} | {"logsumexp InfoNCE": logsumexp_info_nce}
+    bilinear = dataclasses.replace(settings, unet_upsample="bilinear")
+    models = {
+        name: untrained_stage2(
+            stage1, bilinear if name == "bilinear decoder" else settings, config.seed
+        )
+        for name in ways
+    }
     models["strided, contiguous"].cnn.use_channels_last(False)
     for model in models.values():
         model.cnn.train()  # as in training (BatchNorm on the batch's statistics)
@@ -79,7 +101,7 @@ def main() -> None:
         queries, mask_logits = ways[name](model.cnn, augmented.images, augmented.pixels)
         keys = model.feature_field(batch.points)
         negatives = model.feature_field(batches.negative_points(settings.negatives))
-        loss = info_nce(queries, keys, negatives, weights=augmented.visible.float())
+        loss = losses[name](queries, keys, negatives, weights=augmented.visible.float())
         loss = loss + settings.mask_weight * mask_loss(
             mask_logits, augmented.masks, settings.mask_dice
         )
