@@ -114,8 +114,8 @@ class Stage2Config:
             occluded with the mask head's masks (`benchmarks/inference_variants.py --seed S
             --variant ""`) 0.97-0.95-0.97 / 0.85-0.85-0.80 against 0.97-0.93-1.00 /
             0.80-0.85-0.85. Seed 0 run after bilinear on the same machine: 170.9 against 184.2 s
-            of stage 2; a whole step (batches made beforehand, five alternating rounds) 57.2
-            against 64.0 ms.
+            of stage 2; a whole step on batches made beforehand 66.4 against 72.9 ms
+            (`benchmarks/stage2_step.py --threads 2 --rounds 8`).
         siren_width, siren_layers, siren_omega0: feature field (the paper's code: 256, 2, 30;
             omega0 = 10 gives smoother initial features that a CNN learns faster: measured
             correspondence accuracy 0.27 vs 0.19 after 600 steps on the gadget). Width 128

@@ -67,7 +67,7 @@ def test_the_decoder_doubles_the_coarser_map_by_the_chosen_interpolation(upsampl
     else:  # interior values: 3/4 of the nearer and 1/4 of the farther coarse value per axis
         c = coarse[0]
         rows = 0.75 * c[:, :, 1:2] + 0.25 * c[:, :, 0:1]  # output row 2: coarse rows 1 and 0
-        expected = (0.75 * rows[..., 1:2] + 0.25 * rows[..., 0:1]).expand(-1, -1, 1, 1)
+        expected = 0.75 * rows[..., 1:2] + 0.25 * rows[..., 0:1]  # output column 2 likewise
         upsampled = upsampled[:, :, 2:3, 2:3]
     torch.testing.assert_close(upsampled, expected)
     assert UNet(3, (4, 8), upsample=upsample).config()["upsample"] == upsample
