@@ -27,7 +27,13 @@ from nerffeat_lite.inference import InferenceConfig, PoseEstimator, object_point
 from nerffeat_lite.mask_loss import mask_loss
 from nerffeat_lite.prefetch import batch_stream
 from nerffeat_lite.stage1 import Stage1Model
-from nerffeat_lite.stage2 import Stage2Config, TrainingBatches, cnn_outputs_at, train_steps
+from nerffeat_lite.stage2 import (
+    Stage2Config,
+    TrainingBatches,
+    cnn_outputs_at,
+    make_unet,
+    train_steps,
+)
 from nerffeat_lite.surface import SurfaceMaps, surface_maps
 from nerffeat_lite.unet import UNet
 from nerffeat_lite.views import PosedViews
@@ -87,14 +93,7 @@ def fit_regression(
     surfaces = (
         surfaces if surfaces is not None else surface_maps(stage1, views, config.surface_samples)
     )
-    cnn = UNet(
-        3,
-        config.unet_widths,
-        config.unet_stem_stride,
-        config.unet_dtype,
-        config.unet_norm,
-        config.unet_upsample,
-    )
+    cnn = make_unet(config, 3)
     model = RegressionModel(stage1, cnn, config)
     optimizer = torch.optim.Adam(
         [{"params": list(model.cnn.parameters()), "lr": config.lr_cnn, "peak": config.lr_cnn}]

@@ -43,6 +43,7 @@ __all__ = [
     "cnn_outputs_at",
     "feature_optimizer",
     "fit_stage2",
+    "make_unet",
     "sample_features",
     "train_steps",
     "untrained_stage2",
@@ -317,20 +318,27 @@ def _sample_pixels(
     return torch.stack(rows), torch.stack(cols)
 
 
+def make_unet(config: Stage2Config, output_features: int) -> UNet:
+    """A freshly initialised U-Net with the configuration's ``unet_*`` settings and
+    ``output_features`` output channels besides the mask logit (stage 2: ``feature_dim``; the
+    regression baseline, `nerffeat_lite.regression`: 3 coordinates)."""
+    return UNet(
+        output_features,
+        config.unet_widths,
+        config.unet_stem_stride,
+        config.unet_dtype,
+        config.unet_norm,
+        config.unet_upsample,
+    )
+
+
 def _initial_model(stage1: Stage1Model, config: Stage2Config) -> Stage2Model:
     return Stage2Model(
         stage1=stage1,
         feature_field=SirenField(
             config.feature_dim, config.siren_width, config.siren_layers, config.siren_omega0
         ),
-        cnn=UNet(
-            config.feature_dim,
-            config.unet_widths,
-            config.unet_stem_stride,
-            config.unet_dtype,
-            config.unet_norm,
-            config.unet_upsample,
-        ),
+        cnn=make_unet(config, config.feature_dim),
         config=config,
     )
 

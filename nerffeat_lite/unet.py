@@ -206,8 +206,8 @@ class UNet(torch.nn.Module):
                     x = F.max_pool2d(x, 2)
                 x = block(x)
                 skips.append(x)
+            align = False if self.upsample == "bilinear" else None  # nearest takes none
             for block, skip in zip(self.decoder, reversed(skips[:-1]), strict=True):
-                align = False if self.upsample == "bilinear" else None
                 x = F.interpolate(x, size=skip.shape[-2:], mode=self.upsample, align_corners=align)
                 x = block(torch.cat([x, skip], dim=1))
             return self.head(x).float()
