@@ -1,0 +1,84 @@
+"""Does this CPU train the U-Net faster in bfloat16? The check behind the full profile's stage 2.
+
+Usage: .venv/bin/python benchmarks/unet_dtype.py [--threads 2] [--rounds 5] [--steps 10]
+
+`nerffeat_lite.config.full_stage2` reads the CPU's flags (`nerffeat_lite.unet.native_bfloat16`):
+where bfloat16 is native it trains the full-resolution U-Net in bfloat16, elsewhere the
+half-resolution one in float32. This script times one training step (forward, backward, Adam) of
+both U-Nets in both precisions on a batch like stage 2's (8 crops of 64 px, BatchNorm,
+nearest-neighbour decoder, channels-last), the four alternating for ``--rounds`` rounds so that
+the machine's drifting load hits all alike, and prints the median ms per step, the flags, and
+the choice the profile makes here. The choice is right where the full-resolution bfloat16 step
+costs well under the float32 one. Prints figures; asserts nothing.
+"""
+
+import argparse
+import statistics
+import time
+
+import torch
+
+from nerffeat_lite.config import full_stage2
+from nerffeat_lite.unet import UNet, native_bfloat16
+
+BATCH, CROP = 8, 64
+U_NETS = {  # the full profile's two U-Nets (`full_stage2`)
+    "full resolution (32, 48, 96)": dict(widths=(32, 48, 96), stem_stride=1),
+    "half resolution (40, 40, 64)": dict(widths=(40, 40, 64), stem_stride=2),
+}
+
+
+def step_ms(net: UNet, optimizer: torch.optim.Optimizer, images: torch.Tensor, steps: int) -> float:
+    """Mean ms per training step over ``steps`` steps, after one untimed step."""
+
+    def step():
+        features, mask_logits = net(images)
+        (features.square().mean() + mask_logits.mean()).backward()
+        optimizer.step()
+        optimizer.zero_grad(set_to_none=True)
+
+    step()
+    start = time.perf_counter()
+    for _ in range(steps):
+        step()
+    return (time.perf_counter() - start) / steps * 1000.0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--steps", type=int, default=10)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    images = torch.rand(BATCH, 3, CROP, CROP)
+    runs = {}
+    for name, shape in U_NETS.items():
+        for dtype in ("bfloat16", "float32"):
+            net = UNet(12, **shape, compute_dtype=dtype, norm="batch", upsample="nearest")
+            runs[f"{name}, {dtype}"] = (net, torch.optim.Adam(net.parameters(), lr=1e-3), [])
+    for _ in range(args.rounds):
+        for net, optimizer, times in runs.values():
+            times.append(step_ms(net, optimizer, images, args.steps))
+    print(
+        f"U-Net training step, batch {BATCH} x {CROP} px, {args.threads} threads, median of "
+        f"{args.rounds} rounds of {args.steps} steps:"
+    )
+    for label, (_, _, times) in runs.items():
+        print(f"  {label:40s} {statistics.median(times):7.1f} ms")
+    flags = {
+        "AVX512-BF16": torch.cpu._is_avx512_bf16_supported(),
+        "AMX tiles": torch.cpu._is_amx_tile_supported(),
+    }
+    print("CPU flags:", ", ".join(f"{k} {'yes' if v else 'no'}" for k, v in flags.items()))
+    chosen = full_stage2()
+    resolution = "full" if chosen.unet_stem_stride == 1 else "half"
+    print(
+        f"native bfloat16: {'yes' if native_bfloat16() else 'no'}; the full profile trains the "
+        f"{resolution}-resolution U-Net {chosen.unet_widths} in {chosen.unet_dtype}"
+    )
+
+
+if __name__ == "__main__":
+    main()
