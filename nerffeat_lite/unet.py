@@ -41,7 +41,9 @@ def native_bfloat16() -> bool:
 
     Elsewhere bfloat16 is emulated and slow: on an AVX2-only AMD EPYC (Zen 1) one training step
     of the default U-Net (batch 8, 64 px, one thread) took 1.50 s in bfloat16 against 0.11 s in
-    float32; on a Xeon with AMX, 0.10 s against 0.13 s.
+    float32; on a Xeon with AMX, 0.10 s against 0.13 s; on an AMD EPYC with AVX512-BF16 and no
+    AMX (Zen 4 class, two threads, `benchmarks/unet_dtype.py`), a step of the full profile's
+    full-resolution U-Net took 51 ms against 99 ms.
     """
     return bool(torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported())
 
