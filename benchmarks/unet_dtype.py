@@ -5,27 +5,28 @@ Usage: .venv/bin/python benchmarks/unet_dtype.py [--threads 2] [--rounds 5] [--s
 `nerffeat_lite.config.full_stage2` reads the CPU's flags (`nerffeat_lite.unet.native_bfloat16`):
 where bfloat16 is native it trains the full-resolution U-Net in bfloat16, elsewhere the
 half-resolution one in float32. This script times one training step (forward, backward, Adam) of
-both U-Nets in both precisions on a batch like stage 2's (8 crops of 64 px, BatchNorm,
-nearest-neighbour decoder, channels-last), the four alternating for ``--rounds`` rounds so that
-the machine's drifting load hits all alike, and prints the median ms per step, the flags, and
-the choice the profile makes here. The choice is right where the full-resolution bfloat16 step
-costs well under the float32 one. Prints figures; asserts nothing.
+both U-Nets in both precisions on a batch like stage 2's (8 crops of 64 px; the norm, decoder
+and layout of `nerffeat_lite.stage2.Stage2Config`'s defaults), the four alternating for
+``--rounds`` rounds so that the machine's drifting load hits all alike, and prints the median ms
+per step, the flags, and the choice the profile makes here. The choice is right where the
+full-resolution bfloat16 step costs well under the float32 one. Prints figures; asserts nothing.
 """
 
 import argparse
+import dataclasses
 import statistics
 import time
 
 import torch
 
 from nerffeat_lite.config import full_stage2
+from nerffeat_lite.stage2 import Stage2Config, make_unet
 from nerffeat_lite.unet import UNet, native_bfloat16
 
 BATCH, CROP = 8, 64
-U_NETS = {  # the full profile's two U-Nets (`full_stage2`)
-    "full resolution (32, 48, 96)": dict(widths=(32, 48, 96), stem_stride=1),
-    "half resolution (40, 40, 64)": dict(widths=(40, 40, 64), stem_stride=2),
-}
+HALF = Stage2Config(unet_dtype="float32")  # the defaults: the half-resolution U-Net
+# the bfloat16 branch of `full_stage2`
+FULL = dataclasses.replace(HALF, unet_widths=(32, 48, 96), unet_stem_stride=1)
 
 
 def step_ms(net: UNet, optimizer: torch.optim.Optimizer, images: torch.Tensor, steps: int) -> float:
@@ -54,10 +55,11 @@ def main() -> None:
     torch.manual_seed(0)
     images = torch.rand(BATCH, 3, CROP, CROP)
     runs = {}
-    for name, shape in U_NETS.items():
+    for name, settings in (("full", FULL), ("half", HALF)):
         for dtype in ("bfloat16", "float32"):
-            net = UNet(12, **shape, compute_dtype=dtype, norm="batch", upsample="nearest")
-            runs[f"{name}, {dtype}"] = (net, torch.optim.Adam(net.parameters(), lr=1e-3), [])
+            net = make_unet(dataclasses.replace(settings, unet_dtype=dtype), settings.feature_dim)
+            label = f"{name} resolution {settings.unet_widths}, {dtype}"
+            runs[label] = (net, torch.optim.Adam(net.parameters(), lr=1e-3), [])
     for _ in range(args.rounds):
         for net, optimizer, times in runs.values():
             times.append(step_ms(net, optimizer, images, args.steps))
