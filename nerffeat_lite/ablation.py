@@ -69,8 +69,9 @@ class AblationRow:
             training mask (stage 1 and stage 2).
         mask_radius: the error's radius in pixels of the full image.
         batch_images: stage-2 images per step; None keeps the profile's.
-        steps: stage-2 training steps; None keeps the profile's. A row that changes only this
-            trains and caches its stage 2 as the pipeline does (`stage2_model`).
+        steps: stage-2 training steps, NeRF-Feat's or the regression baseline's (a comparison
+            gives both the same); None keeps the profile's. A NeRF-Feat row that changes only
+            this trains and caches its stage 2 as the pipeline does (`stage2_model`).
         cnn_from: another object whose pipeline U-Net (this profile's stage 2, cached by
             `stage2_model`) starts this row's U-Net instead of random weights
             (`nerffeat_lite.stage2.fit_stage2`'s ``initial_cnn``); None trains from scratch, as
@@ -107,8 +108,8 @@ class AblationRow:
             raise ValueError(f"train_views must be >= 2 or None, got {self.train_views}")
         if self.batch_images is not None and self.batch_images < 1:
             raise ValueError(f"batch_images must be >= 1 or None, got {self.batch_images}")
-        if self.steps is not None and (self.steps < 1 or self.method != "nerffeat"):
-            raise ValueError(f"steps must be >= 1 (NeRF-Feat only) or None, got {self.steps}")
+        if self.steps is not None and self.steps < 1:
+            raise ValueError(f"steps must be >= 1 or None, got {self.steps}")
         if self.cnn_from is not None:
             make_object(self.cnn_from)  # raises for an unknown name
             if self.cnn_from == self.object or self.method != "nerffeat" or self.stages != 2:

@@ -135,6 +135,15 @@ class SeriesConfig:
         inference_gate: the recalls notebook 04 asserts: a regression floor under the targets
             (ADD 0.95 clean, 0.70 occluded) that `benchmarks/inference.py` measures.
         symmetry_objects: the symmetric objects notebook 05 trains.
+        symmetry_steps: stage-2 steps of notebook 05's rows for ``symmetry_objects``, both
+            methods (NeRF-Feat and the regression baseline); None keeps ``stage2.steps``. The
+            full profile doubles them: shading is the texture-less objects' only cue, and with
+            2400 steps the ring's training fails on some seeds. Ring ADD-S on clean views,
+            predicted / dataset masks, seeds 0 / 1 / 2 (`benchmarks/stage2.py --object ring
+            --seed S [--set steps=4800]`, then `benchmarks/inference_variants.py --object ring
+            --seed S --variant "" [--set steps=4800]`; AMD EPYC with AVX512-BF16, 2026-12-19):
+            2400 steps 0.07 / 0.10, 0.80 / 0.88, 0.93 / 0.88; 4800 steps 0.85 / 0.80,
+            0.90 / 0.93, 0.85 / 0.80. The brick (Xeon, 2026-12-18): 0.20 / 0.12 and 0.42 / 0.45.
         symmetry_gate: the recalls notebook 05 asserts for them (a floor under the target,
             ADD-S 0.90 on clean views with predicted masks); the asymmetric gadget's row is
             held to ``inference_gate`` there, as in notebook 04. None in both profiles: the
@@ -166,6 +175,7 @@ class SeriesConfig:
         default_factory=lambda: PoseGate(add_clean=0.1, adds_clean_gt_mask=0.5)
     )
     symmetry_objects: tuple[str, ...] = ("brick", "ring")
+    symmetry_steps: int | None = None
     symmetry_gate: RecallGate = field(
         default_factory=lambda: RecallGate(adds_clean=None, adds_clean_gt_mask=None)
     )
@@ -176,6 +186,10 @@ class SeriesConfig:
         default_factory=lambda: RecallGate(adds_clean=None, adds_clean_gt_mask=0.3)
     )
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.symmetry_steps is not None and self.symmetry_steps < 1:
+            raise ValueError(f"symmetry_steps must be >= 1 or None, got {self.symmetry_steps}")
 
 
 def full_stage2() -> Stage2Config:
@@ -233,7 +247,8 @@ def preset(name: str) -> SeriesConfig:
         depends on the CPU (`full_stage2`); ``quick``'s does not.
     """
     if name == "full":
-        return SeriesConfig(profile="full", stage2=full_stage2())
+        stage2 = full_stage2()
+        return SeriesConfig(profile="full", stage2=stage2, symmetry_steps=2 * stage2.steps)
     if name == "quick":
         return SeriesConfig(
             profile="quick",

@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from data_synth import make_object
+from nerffeat_lite import ablation
 from nerffeat_lite.ablation import (
     AblationRow,
     _cache_path,
@@ -41,6 +42,8 @@ def test_rows_validate_and_label():
     assert row.label() == "gadget, 12 views, eroded masks (2 px)"
     longer = AblationRow(object="brick", steps=3200)
     assert not longer.is_pipeline and longer.label() == "brick, 3200 steps"
+    baseline = AblationRow(object="brick", method="regression", steps=3200)
+    assert not baseline.is_pipeline and baseline.label() == "brick, regression, 3200 steps"
     started = AblationRow(object="brick", cnn_from="gadget")
     assert not started.is_pipeline and started.label() == "brick, U-Net from the gadget"
     bad_rows = (
@@ -55,7 +58,6 @@ def test_rows_validate_and_label():
         {"pnp_iterations": 0},
         {"cloud_symmetry": 0},
         {"steps": 0},
-        {"steps": 100, "method": "regression"},
         {"cnn_from": "teapot"},
         {"cnn_from": "gadget"},
         {"object": "brick", "cnn_from": "gadget", "method": "regression"},
@@ -123,6 +125,25 @@ def test_a_row_runs_caches_and_its_numbers_come_from_the_run(series):
     # Another configuration is another cache entry.
     other = dataclasses.replace(series, seed=1)
     assert _cache_path(row, other) != path
+
+
+class _Stop(Exception):
+    pass
+
+
+def test_a_regression_row_trains_for_its_steps(series, monkeypatch):
+    seen = []
+
+    def recording(stage1, views, config, **kwargs):
+        seen.append(config.steps)
+        raise _Stop  # the configuration is what is tested; skip the training
+
+    monkeypatch.setattr(ablation, "fit_regression", recording)
+    row = AblationRow(object="brick", method="regression", train_views=6, steps=7)
+    with pytest.raises(_Stop):
+        run_row(row, series, progress=False)
+    assert seen == [7]
+    assert not _cache_path(row, series).exists()  # nothing half-written
 
 
 def test_run_rows_in_two_workers_gives_one_result_per_row(series):
