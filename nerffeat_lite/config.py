@@ -147,11 +147,11 @@ class SeriesConfig:
         symmetry_gate: the recalls notebook 05 asserts for them (a floor under the target,
             ADD-S 0.90 on clean views with predicted masks); the asymmetric gadget's row is
             held to ``inference_gate`` there, as in notebook 04. None in both profiles: the
-            texture-less objects give few poses yet (full profile, 2026-12-18: brick and ring
-            ADD-S 0.25 and 0.80 with the mask head's masks).
+            texture-less objects give few poses yet (full profile, 2026-12-19, 4800 steps: brick
+            and ring ADD-S 0.42 and 0.80 with the mask head's masks).
         symmetry_any_gate: the fraction of a symmetric object's matches that must lie on *some*
             symmetric copy of the true point (`nerffeat_lite.symmetry_bias`), and above the
-            regression baseline's (full, 2026-12-18: brick 0.33 vs 0.06, ring 0.93 vs 0.04).
+            regression baseline's (full, 2026-12-19: brick 0.52 vs 0.05, ring 0.99 vs 0.00).
         ablation_views: training-view counts of notebook 06's rows.
         ablation_mask_errors: segmentation errors of notebook 06's rows.
         ablation_gate: the recalls notebook 06's view and mask rows must keep (its reference
