@@ -19,14 +19,13 @@ import time
 
 import torch
 
-from nerffeat_lite.config import full_stage2
+from nerffeat_lite.config import full_resolution_stage2, full_stage2
 from nerffeat_lite.stage2 import Stage2Config, make_unet
 from nerffeat_lite.unet import UNet, native_bfloat16
 
 BATCH, CROP = 8, 64
-HALF = Stage2Config(unet_dtype="float32")  # the defaults: the half-resolution U-Net
-# the bfloat16 branch of `full_stage2`
-FULL = dataclasses.replace(HALF, unet_widths=(32, 48, 96), unet_stem_stride=1)
+HALF = Stage2Config()  # the defaults: the half-resolution U-Net
+FULL = full_resolution_stage2()  # the bfloat16 branch of `full_stage2`
 
 
 def step_ms(net: UNet, optimizer: torch.optim.Optimizer, images: torch.Tensor, steps: int) -> float:

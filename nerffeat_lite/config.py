@@ -26,6 +26,7 @@ __all__ = [
     "RenderConfig",
     "SeriesConfig",
     "from_environment",
+    "full_resolution_stage2",
     "full_stage2",
     "preset",
 ]
@@ -231,9 +232,13 @@ def full_stage2() -> Stage2Config:
     8 on that Xeon), and the half-resolution `Stage2Config` defaults are kept: 1600 steps took
     124-203 s of training on 2 AMD EPYC (Zen 1) cores, accuracy / IoU 0.908 / 0.911.
     """
-    if native_bfloat16():
-        return Stage2Config(steps=2400, unet_widths=(32, 48, 96), unet_stem_stride=1, mask_dice=1.5)
-    return Stage2Config()
+    return full_resolution_stage2() if native_bfloat16() else Stage2Config()
+
+
+def full_resolution_stage2() -> Stage2Config:
+    """`full_stage2`'s choice where bfloat16 is native: the full-resolution U-Net (32, 48, 96),
+    2400 steps, Dice weight 1.5 (``unet_dtype="auto"`` runs it in bfloat16 there)."""
+    return Stage2Config(steps=2400, unet_widths=(32, 48, 96), unet_stem_stride=1, mask_dice=1.5)
 
 
 def preset(name: str) -> SeriesConfig:
