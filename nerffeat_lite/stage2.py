@@ -117,6 +117,9 @@ class Stage2Config:
             0.80-0.85-0.85. Seed 0 run after bilinear on the same machine: 170.9 against 184.2 s
             of stage 2; a whole step on batches made beforehand 66.4 against 72.9 ms
             (`benchmarks/stage2_step.py --threads 2 --rounds 8`).
+        unet_bottleneck_dilation: dilation of the convolutions of the U-Net's deepest level
+            (`nerffeat_lite.unet.UNet`): 1 is the plain U-Net; the full-resolution preset
+            (`nerffeat_lite.config.full_resolution_stage2`) uses 4 and says why.
         siren_width, siren_layers, siren_omega0: feature field (the paper's code: 256, 2, 30;
             omega0 = 10 gives smoother initial features that a CNN learns faster: measured
             correspondence accuracy 0.27 vs 0.19 after 600 steps on the gadget). Width 128
@@ -165,6 +168,7 @@ class Stage2Config:
     unet_dtype: str = "auto"
     unet_norm: str = "batch"
     unet_upsample: str = "nearest"
+    unet_bottleneck_dilation: int = 1
     siren_width: int = 128
     siren_layers: int = 2
     siren_omega0: float = 10.0
@@ -196,6 +200,10 @@ class Stage2Config:
             )
         if self.unet_norm not in NORMS:
             raise ValueError(f"unet_norm must be one of {NORMS}, got {self.unet_norm!r}")
+        if self.unet_bottleneck_dilation < 1:
+            raise ValueError(
+                f"unet_bottleneck_dilation must be >= 1, got {self.unet_bottleneck_dilation}"
+            )
         if self.unet_upsample not in UPSAMPLINGS:
             raise ValueError(
                 f"unet_upsample must be one of {UPSAMPLINGS}, got {self.unet_upsample!r}"
@@ -329,6 +337,7 @@ def make_unet(config: Stage2Config, output_features: int) -> UNet:
         config.unet_dtype,
         config.unet_norm,
         config.unet_upsample,
+        config.unet_bottleneck_dilation,
     )
 
 

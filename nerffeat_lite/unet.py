@@ -75,17 +75,23 @@ class FirstBatchNorm2d(torch.nn.BatchNorm2d):
         return super().forward(x)
 
 
-def _block(in_channels: int, out_channels: int, norm: str) -> torch.nn.Sequential:
+def _block(
+    in_channels: int, out_channels: int, norm: str, dilation: int = 1
+) -> torch.nn.Sequential:
     def normalisation(channels: int) -> torch.nn.Module:
         if norm == "batch":
             return FirstBatchNorm2d(channels)
         return torch.nn.GroupNorm(min(8, channels // 4) or 1, channels)
 
     return torch.nn.Sequential(
-        torch.nn.Conv2d(in_channels, out_channels, 3, padding=1, bias=False),
+        torch.nn.Conv2d(
+            in_channels, out_channels, 3, padding=dilation, dilation=dilation, bias=False
+        ),
         normalisation(out_channels),
         torch.nn.ReLU(inplace=True),
-        torch.nn.Conv2d(out_channels, out_channels, 3, padding=1, bias=False),
+        torch.nn.Conv2d(
+            out_channels, out_channels, 3, padding=dilation, dilation=dilation, bias=False
+        ),
         normalisation(out_channels),
         torch.nn.ReLU(inplace=True),
     )
@@ -114,6 +120,11 @@ class UNet(torch.nn.Module):
             Nearest's backward pass is a sum over 2 x 2 blocks, bilinear's a scatter: on a Xeon
             with AMX (bfloat16, channels-last, batch 8, two threads) forward + backward of the
             (32, 48, 96) U-Net's two upsamplings took 3.5 ms against 11.7 ms.
+        bottleneck_dilation: dilation of both 3x3 convolutions of the deepest level (zero
+            padding of as many pixels keeps the map's size): ``d`` spaces their taps ``d``
+            pixels apart, so each covers ``2d + 1`` pixels of that level's map for the same
+            cost. 1 (the default, which checkpoints written before this option hold) is the
+            plain U-Net.
 
     Example:
         >>> net = UNet(feature_dim=12, widths=(8, 16))
@@ -130,6 +141,7 @@ class UNet(torch.nn.Module):
         compute_dtype: str = "float32",
         norm: str = "group",
         upsample: str = "bilinear",
+        bottleneck_dilation: int = 1,
     ):
         super().__init__()
         widths = tuple(int(w) for w in widths)
@@ -145,16 +157,21 @@ class UNet(torch.nn.Module):
             raise ValueError(f"norm must be one of {NORMS}, got {norm!r}")
         if upsample not in UPSAMPLINGS:
             raise ValueError(f"upsample must be one of {UPSAMPLINGS}, got {upsample!r}")
+        if bottleneck_dilation < 1:
+            raise ValueError(f"bottleneck_dilation must be >= 1, got {bottleneck_dilation}")
         self.feature_dim, self.widths, self.stem_stride = feature_dim, widths, stem_stride
         self.compute_dtype, self.norm, self.upsample = compute_dtype, norm, upsample
+        self.bottleneck_dilation = int(bottleneck_dilation)
         self.stem = (
             torch.nn.Conv2d(3, widths[0], 3, stride=stem_stride, padding=1)
             if stem_stride > 1
             else None
         )
         first_in = 3 if self.stem is None else widths[0]
+        ins = (first_in,) + widths[:-1]
+        dilations = (1,) * (len(widths) - 1) + (self.bottleneck_dilation,)
         self.encoder = torch.nn.ModuleList(
-            _block(a, b, norm) for a, b in zip((first_in,) + widths[:-1], widths, strict=True)
+            _block(a, b, norm, d) for a, b, d in zip(ins, widths, dilations, strict=True)
         )
         self.decoder = torch.nn.ModuleList(
             _block(widths[i + 1] + widths[i], widths[i], norm)
@@ -184,6 +201,7 @@ class UNet(torch.nn.Module):
             "compute_dtype": self.compute_dtype,
             "norm": self.norm,
             "upsample": self.upsample,
+            "bottleneck_dilation": self.bottleneck_dilation,
         }
 
     def strided_outputs(self, images: torch.Tensor) -> torch.Tensor:

@@ -48,7 +48,8 @@ def test_full_stage2_runs_at_full_resolution_only_with_native_bfloat16(monkeypat
     full, quick = preset("full").stage2, preset("quick").stage2
     if native:
         settings = (full.unet_stem_stride, full.unet_widths, full.steps, full.mask_dice)
-        assert settings == (1, (32, 48, 96), 2400, 1.5)
+        assert settings == (1, (32, 48, 96), 2400, 1.5) and full.unet_bottleneck_dilation == 4
     else:
         assert full == Stage2Config()
     assert quick.unet_stem_stride == Stage2Config().unet_stem_stride == 2
+    assert quick.unet_bottleneck_dilation == Stage2Config().unet_bottleneck_dilation == 1

@@ -435,18 +435,21 @@ def test_cnn_outputs_restore_the_training_mode(trained, views):
     assert model.cnn.training
 
 
-def test_a_checkpoint_from_before_the_norm_and_upsample_options_loads_as_written(
+def test_a_checkpoint_from_before_the_norm_upsample_and_dilation_options_loads_as_written(
     tmp_path, stage1, views
 ):
-    # Written before the options existed: GroupNorm and bilinear upsampling.
+    # Written before the options existed: GroupNorm, bilinear upsampling, no dilation.
     config = dataclasses.replace(TINY, steps=2, unet_norm="group", unet_upsample="bilinear")
     model = fit_stage2(stage1, views, config, seed=0, progress=False)
     save_stage2(model, tmp_path / "stage2.pt", tmp_path / "stage1.pt")
     payload = load_checkpoint(tmp_path / "stage2.pt")
     del payload["cnn_config"]["norm"], payload["config"]["unet_norm"]
     del payload["cnn_config"]["upsample"], payload["config"]["unet_upsample"]
+    del payload["cnn_config"]["bottleneck_dilation"]
+    del payload["config"]["unet_bottleneck_dilation"]
     save_checkpoint(tmp_path / "old.pt", payload)
     loaded = load_stage2(tmp_path / "old.pt")
+    assert loaded.config.unet_bottleneck_dilation == 1 == loaded.cnn.bottleneck_dilation
     assert loaded.config.unet_norm == "group" and loaded.cnn.norm == "group"
     assert loaded.config.unet_upsample == "bilinear" and loaded.cnn.upsample == "bilinear"
     images = torch.rand(2, 3, 24, 24)
@@ -458,6 +461,8 @@ def test_unet_norm_mask_weights_and_background_context_are_checked():
         Stage2Config(unet_norm="layer")
     with pytest.raises(ValueError, match="unet_upsample"):
         Stage2Config(unet_upsample="bicubic")
+    with pytest.raises(ValueError, match="unet_bottleneck_dilation"):
+        Stage2Config(unet_bottleneck_dilation=0)
     with pytest.raises(ValueError, match="mask_dice"):
         Stage2Config(mask_dice=-1.0)
     with pytest.raises(ValueError, match="background_context"):

@@ -5,10 +5,10 @@ from nerffeat_lite import unet
 from nerffeat_lite.unet import UNet, runnable_dtype
 
 
-@pytest.mark.parametrize("stem_stride", [1, 2])
+@pytest.mark.parametrize("stem_stride, dilation", [(1, 1), (2, 1), (1, 4)])
 @pytest.mark.parametrize("size", [(64, 64), (33, 47), (17, 9), (1, 1)])
-def test_output_has_the_input_resolution_for_any_size(size, stem_stride):
-    net = UNet(feature_dim=12, widths=(4, 8, 16), stem_stride=stem_stride)
+def test_output_has_the_input_resolution_for_any_size(size, stem_stride, dilation):
+    net = UNet(12, (4, 8, 16), stem_stride=stem_stride, bottleneck_dilation=dilation)
     features, mask_logits = net(torch.rand(2, 3, *size))
     assert features.shape == (2, 12, *size)
     assert mask_logits.shape == (2, *size)
@@ -73,6 +73,29 @@ def test_the_decoder_doubles_the_coarser_map_by_the_chosen_interpolation(upsampl
     assert UNet(3, (4, 8), upsample=upsample).config()["upsample"] == upsample
     with pytest.raises(ValueError, match="upsample"):
         UNet(3, (4, 8), upsample="bicubic")
+
+
+@pytest.mark.parametrize("dilation", [1, 2, 4])
+def test_the_deepest_level_sees_taps_spaced_by_its_dilation(dilation):
+    # Two 3x3 convolutions with taps d apart: an output pixel depends on exactly the input
+    # pixels at offsets (i d, j d), |i|, |j| <= 2, of the block's input map.
+    net = UNet(3, (4, 8, 8), bottleneck_dilation=dilation)
+    block = net.encoder[-1]
+    x = torch.rand(1, 8, 21, 21, requires_grad=True)
+    block[3](block[0](x))[0, :, 10, 10].sum().backward()
+    seen = torch.nonzero(x.grad[0].abs().sum(0)) - 10
+    offsets = torch.arange(-2, 3) * dilation
+    expected = torch.cartesian_prod(offsets, offsets)
+    assert sorted(map(tuple, seen.tolist())) == sorted(map(tuple, expected.tolist()))
+    assert all(b[0].dilation == (1, 1) for b in list(net.encoder[:-1]) + list(net.decoder))
+    # The same weights as the plain U-Net: the dilation costs no parameters.
+    plain = UNet(3, (4, 8, 8)).state_dict()
+    assert {k: v.shape for k, v in net.state_dict().items()} == {
+        k: v.shape for k, v in plain.items()
+    }
+    assert UNet(**net.config()).bottleneck_dilation == dilation
+    with pytest.raises(ValueError, match="bottleneck_dilation"):
+        UNet(3, (4, 8), bottleneck_dilation=0)
 
 
 @pytest.mark.parametrize("norm", ["group", "batch"])
