@@ -230,17 +230,17 @@ def full_stage2() -> Stage2Config:
     Its deepest level's two convolutions are dilated 4 times (``unet_bottleneck_dilation``),
     which widens its receptive field at the same cost: a pixel on the brick's uniformly shaded
     faces must be placed from its distance to the edges, beyond the plain U-Net's reach. On 2
-    cores of an AMD EPYC with AVX512-BF16 (Zen 4; 2026-12-19, `benchmarks/stage2.py --object O
-    --seed S [--set steps=N]`, then `benchmarks/inference_variants.py --object O --seed S
-    --variant "" [--set steps=N]`; the d = 2 row, the ring's seed 0 and the gadget with d = 4
-    were measured in a scratch copy of this code), share of held-out pixels matched on some
-    symmetric copy of the true point, and ADD-S on clean views with the mask head's / the
-    dataset's masks:
+    cores of an AMD EPYC with AVX512-BF16 (Zen 4; 2026-12-19 and 20, `benchmarks/stage2.py
+    --object O --seed S [--set steps=N]`, then `benchmarks/inference_variants.py --object O
+    --seed S --variant "" [--set steps=N]`; d = 2, the brick's seed 1, the ring's seed 0 and the
+    gadget with d = 4 were measured in a scratch copy of this code), share of held-out pixels
+    matched on some symmetric copy of the true point, and ADD-S on clean views with the mask
+    head's / the dataset's masks:
 
     ==================  =========================  ==================================
     run                 d = 1                      d = 4
     ==================  =========================  ==================================
-    brick, 2400 steps   0.323 (d = 2: 0.392)       0.482, ADD-S 0.38 / 0.40
+    brick, 2400 steps   0.323 (d = 2: 0.392)       0.482, ADD-S 0.38 / 0.40 (d = 8: 0.274)
     brick seed 1        0.275                      0.423
     brick, 4800 steps   0.52, ADD-S 0.42 / 0.53    **0.69, ADD-S 0.68 / 0.57**
     ring, 2400 steps,   ADD-S 0.07 / 0.10,         ADD-S 0.88 / 0.88, 0.72 / 0.72,
@@ -249,10 +249,14 @@ def full_stage2() -> Stage2Config:
     ==================  =========================  ==================================
 
     So the brick gains clearly and the ring stays within RANSAC's ±0.1, its seed 0's failed
-    2400-step training recovering. The gadget is about neutral: accuracy 0.890 / 0.896 /
-    0.899 and IoU 0.962 / 0.953 / 0.962 on seeds 0 / 1 / 2 against 0.916 / 0.896 / 0.906 and
-    0.957 / 0.954 / 0.959. The dilation adds no weights, and a U-Net step (forward and
-    backward, batch 8, bfloat16, two threads) took 36.7 ms against 36.8 ms without it.
+    2400-step training recovering. d = 8 fails, likely because most of its taps fall in the zero
+    padding of the deepest level's 16 px map. Two variants scored like d = 4 on the brick (2400
+    steps, scratch copy): d = 2 on the second-deepest level as well (0.489, ADD-S 0.30 / 0.38)
+    and d = 2 then 4 in the deepest block (0.509, ADD-S 0.30 / 0.38). The gadget is about
+    neutral: accuracy 0.890 / 0.896 / 0.899 and IoU 0.962 / 0.953 / 0.962 on seeds 0 / 1 / 2
+    against 0.916 / 0.896 / 0.906 and 0.957 / 0.954 / 0.959. The dilation adds no weights, and a
+    U-Net step (forward and backward, batch 8, bfloat16, two threads) took 36.7 ms against 36.8
+    ms without it.
 
     Where bfloat16 is emulated, it is slow, a full-resolution U-Net step costs about 2.3 times
     a half-resolution one in float32 (92 against 41 ms for a forward and backward pass of batch
