@@ -242,21 +242,23 @@ def full_stage2() -> Stage2Config:
     ==================  =========================  ==================================
     brick, 2400 steps   0.323 (d = 2: 0.392)       0.482, ADD-S 0.38 / 0.40 (d = 8: 0.274)
     brick seed 1        0.275                      0.423
-    brick, 4800 steps   0.52, ADD-S 0.42 / 0.53    **0.69, ADD-S 0.68 / 0.57**
+    brick, 4800 steps   (not run)                  0.692, ADD-S 0.68 / 0.57
+    notebook 05 brick   0.52, ADD-S 0.42 / 0.53    **0.78, ADD-S 0.62 / 0.68**
     ring, 2400 steps,   ADD-S 0.07 / 0.10,         ADD-S 0.88 / 0.88, 0.72 / 0.72,
     seeds 0 / 1 / 2     0.80 / 0.88, 0.93 / 0.88   0.85 / 0.93
     ring seed 1, 4800   ADD-S 0.90 / 0.93          ADD-S 0.82 / 0.80
     ==================  =========================  ==================================
 
-    So the brick gains clearly and the ring stays within RANSAC's ±0.1, its seed 0's failed
-    2400-step training recovering. d = 8 fails, likely because most of its taps fall in the zero
-    padding of the deepest level's 16 px map. Two variants scored like d = 4 on the brick (2400
-    steps, scratch copy): d = 2 on the second-deepest level as well (0.489, ADD-S 0.30 / 0.38)
-    and d = 2 then 4 in the deepest block (0.509, ADD-S 0.30 / 0.38). The gadget is about
-    neutral: accuracy 0.890 / 0.896 / 0.899 and IoU 0.962 / 0.953 / 0.962 on seeds 0 / 1 / 2
-    against 0.916 / 0.896 / 0.906 and 0.957 / 0.954 / 0.959. The dilation adds no weights, and a
-    U-Net step (forward and backward, batch 8, bfloat16, two threads) took 36.7 ms against 36.8
-    ms without it.
+    The notebook 05 row is its 4800-step brick (one-thread training, the series' clean test
+    views; the tenth and eleventh sessions' runs). So the brick gains clearly and the ring stays
+    within RANSAC's ±0.1, its seed 0's failed 2400-step training recovering. d = 8 fails, likely
+    because most of its taps fall in the zero padding of the deepest level's 16 px map. Two
+    variants scored like d = 4 on the brick (2400 steps, scratch copy): d = 2 on the
+    second-deepest level as well (0.489, ADD-S 0.30 / 0.38) and d = 2 then 4 in the deepest
+    block (0.509, ADD-S 0.30 / 0.38). The gadget is about neutral: accuracy 0.890 / 0.896 /
+    0.899 and IoU 0.962 / 0.953 / 0.962 on seeds 0 / 1 / 2 against 0.916 / 0.896 / 0.906 and
+    0.957 / 0.954 / 0.959. The dilation adds no weights, and a U-Net step (forward and backward,
+    batch 8, bfloat16, two threads) took 36.7 ms against 36.8 ms without it.
 
     Where bfloat16 is emulated, it is slow, a full-resolution U-Net step costs about 2.3 times
     a half-resolution one in float32 (92 against 41 ms for a forward and backward pass of batch
