@@ -138,8 +138,13 @@ class SeriesConfig:
         symmetry_objects: the symmetric objects notebook 05 trains.
         symmetry_steps: stage-2 steps of notebook 05's rows for ``symmetry_objects``, both
             methods (NeRF-Feat and the regression baseline); None keeps ``stage2.steps``. The
-            full profile doubles them: shading is the texture-less objects' only cue, and with
-            2400 steps the ring's training fails on some seeds. Ring ADD-S on clean views,
+            full profile triples them: shading is the texture-less objects' only cue. The
+            brick with the dilated U-Net (`full_stage2`), seed 0, on some symmetric copy of
+            held-out views and ADD-S with predicted / dataset masks: 2400 steps 0.482, 0.38 /
+            0.40; 4800 0.692, 0.68 / 0.57; 7200 0.860, **0.80 / 0.85** (448.6 s of stage 2 in
+            two threads; the same commands with ``--object brick --seed 0 --set steps=N``,
+            2026-12-20). With the plain U-Net and 2400 steps the ring's training failed on
+            some seeds. Ring ADD-S on clean views,
             predicted / dataset masks, seeds 0 / 1 / 2 (`benchmarks/stage2.py --object ring
             --seed S [--set steps=4800]`, then `benchmarks/inference_variants.py --object ring
             --seed S --variant "" [--set steps=4800]`; AMD EPYC with AVX512-BF16, 2026-12-19):
@@ -293,7 +298,7 @@ def preset(name: str) -> SeriesConfig:
     """
     if name == "full":
         stage2 = full_stage2()
-        return SeriesConfig(profile="full", stage2=stage2, symmetry_steps=2 * stage2.steps)
+        return SeriesConfig(profile="full", stage2=stage2, symmetry_steps=3 * stage2.steps)
     if name == "quick":
         return SeriesConfig(
             profile="quick",

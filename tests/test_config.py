@@ -28,9 +28,9 @@ def test_unknown_profile_and_bad_values_are_rejected():
         RenderConfig(n_samples=0)
 
 
-def test_the_full_profile_trains_the_symmetric_objects_twice_as_long():
+def test_the_full_profile_trains_the_symmetric_objects_three_times_as_long():
     full, quick = preset("full"), preset("quick")
-    assert full.symmetry_steps == 2 * full.stage2.steps
+    assert full.symmetry_steps == 3 * full.stage2.steps
     assert quick.symmetry_steps is None  # the quick run keeps its steps
     with pytest.raises(ValueError, match="symmetry_steps"):
         dataclasses.replace(full, symmetry_steps=0)
