@@ -136,20 +136,20 @@ class SeriesConfig:
         inference_gate: the recalls notebook 04 asserts: a regression floor under the targets
             (ADD 0.95 clean, 0.70 occluded) that `benchmarks/inference.py` measures.
         symmetry_objects: the symmetric objects notebook 05 trains.
-        symmetry_steps: stage-2 steps of notebook 05's rows for ``symmetry_objects``, both
-            methods (NeRF-Feat and the regression baseline); None keeps ``stage2.steps``. The
-            full profile triples them: shading is the texture-less objects' only cue. The
-            brick with the dilated U-Net (`full_stage2`), seed 0, on some symmetric copy of
-            held-out views and ADD-S with predicted / dataset masks: 2400 steps 0.482, 0.38 /
-            0.40; 4800 0.692, 0.68 / 0.57; 7200 0.860, **0.80 / 0.85** (448.6 s of stage 2 in
-            two threads; the same commands with ``--object brick --seed 0 --set steps=N``,
-            2026-12-20). With the plain U-Net and 2400 steps the ring's training failed on
-            some seeds. Ring ADD-S on clean views,
-            predicted / dataset masks, seeds 0 / 1 / 2 (`benchmarks/stage2.py --object ring
-            --seed S [--set steps=4800]`, then `benchmarks/inference_variants.py --object ring
-            --seed S --variant "" [--set steps=4800]`; AMD EPYC with AVX512-BF16, 2026-12-19):
-            2400 steps 0.07 / 0.10, 0.80 / 0.88, 0.93 / 0.88; 4800 steps 0.85 / 0.80,
-            0.90 / 0.93, 0.85 / 0.80. The brick (Xeon, 2026-12-18): 0.20 / 0.12 and 0.42 / 0.45.
+        symmetry_steps: stage-2 steps of notebook 05's rows for ``symmetry_objects``, both methods
+            (NeRF-Feat and the regression baseline); None keeps ``stage2.steps``. The full profile
+            triples them: shading is the texture-less objects' only cue. The brick with the dilated
+            U-Net (`full_stage2`), seed 0 (`benchmarks/stage2.py --object brick --seed 0 --set
+            steps=N`, then `benchmarks/inference_variants.py` with the same options; AMD EPYC with
+            AVX512-BF16, 2026-12-20), on some symmetric copy of held-out views and ADD-S with
+            predicted / dataset masks: 2400 steps 0.482, 0.38 / 0.40; 4800 0.692, 0.68 / 0.57; 7200
+            0.860, **0.80 / 0.85** (448.6 s of stage 2 in two threads). With the plain U-Net and
+            2400 steps the ring's training failed on some seeds. Ring ADD-S on clean views,
+            predicted / dataset masks, seeds 0 / 1 / 2, plain U-Net (`benchmarks/stage2.py --object
+            ring --seed S [--set steps=4800]`, then `benchmarks/inference_variants.py --object ring
+            --seed S --variant "" [--set steps=4800]`; 2026-12-19): 2400 steps 0.07 / 0.10, 0.80 /
+            0.88, 0.93 / 0.88; 4800 steps 0.85 / 0.80, 0.90 / 0.93, 0.85 / 0.80. The brick with the
+            plain U-Net (Xeon, 2026-12-18): 0.20 / 0.12 and 0.42 / 0.45.
         symmetry_gate: the recalls notebook 05 asserts for them (a floor under the target,
             ADD-S 0.90 on clean views with predicted masks); the asymmetric gadget's row is
             held to ``inference_gate`` there, as in notebook 04. None in both profiles: the
