@@ -27,7 +27,11 @@
 6. **Silhouette distance**, optional (``silhouette_range`` > 0; an addition to the paper): the
    NeRF's silhouette is rendered at the PnP pose and the object moved along its viewing ray to
    where that silhouette fits the crop's mask best (`nerffeat_lite.silhouette_depth`).
-7. **RGB-D** (the paper's Ours(D)), optional: render the NeRF's depth at the estimated pose and
+7. **Hypotheses**, optional (``hypotheses`` > 1; an addition to the paper): steps 4-6 run with
+   that many RANSAC seeds, and the pose whose NeRF silhouette overlaps the crop's mask best (IoU)
+   is kept. RANSAC's inlier count cannot tell apart the poses of a symmetric object's matches
+   (each pixel is paired with many copies), its silhouette can: a pose that is off shows it.
+8. **RGB-D** (the paper's Ours(D)), optional: render the NeRF's depth at the estimated pose and
    shift the translation along the camera's z axis by the median difference to the sensor depth.
 
 **A symmetry found in the cloud** (``symmetry``, an addition to the paper): when the estimator is
@@ -38,7 +42,8 @@ match under them (all the turns of a discrete symmetry, ``symmetry_copies`` even
 continuous one; ``candidates`` is then unused) and RANSAC runs ``symmetry_iterations``, since most
 pairs are outliers; re-matching chooses among the copies of each pixel's ``symmetry_pool`` best
 matches, so the pixels of one image settle on one configuration; the silhouette correction
-(step 6) runs with ``symmetry_silhouette_range``. Without a symmetry nothing changes.
+(step 6) runs with ``symmetry_silhouette_range`` and step 7 with ``symmetry_hypotheses``. Without a
+symmetry nothing changes.
 """
 
 from __future__ import annotations
@@ -170,6 +175,19 @@ class InferenceConfig:
             object's matches constrain its distance weakly (the ring's failures were placed
             12-48 mm off), its silhouette does: on the ring 0 -> 0.15 gave ADD-S 0.72 / 0.85 ->
             0.85 / 0.95, 0.3 the same as 0.15.
+        hypotheses: RANSAC runs (seeds ``pnp.seed``, ``pnp.seed + 1``, ...), each re-matched and
+            silhouette-corrected, of which the pose whose NeRF silhouette (above 0.5) has the
+            largest IoU with the crop's mask is kept (ties: the lowest seed); 1 (the default)
+            runs PnP once, as the paper. Each further run costs its PnP, re-matching and
+            silhouette correction plus one NeRF render.
+        symmetry_hypotheses: ``hypotheses`` when a symmetry was found. On the 7200-step models of
+            notebook 05 (seed 0, `benchmarks/inference_variants.py --object O --set steps=7200
+            --variant "" --variant "symmetry_hypotheses=4" --variant "symmetry_hypotheses=8"`,
+            40 clean views, ADD-S with the mask head's / the dataset's masks): the ring
+            0.78 / 0.88 with 1, **0.90 / 0.90** with 4 (0.91 s per image against 0.18 s), 0.90 /
+            0.90 with 8 (1.6 s); the brick 0.80 / 0.85 with 1, 0.82 / 0.90 with 4 (0.23 s against
+            0.06 s). On the ring's views that 4 hypotheses still miss, every seed's pose has a
+            silhouette IoU near 0.5: RANSAC finds the same wrong pose each time.
         pnp: PnP-RANSAC settings.
     """
 
@@ -192,6 +210,8 @@ class InferenceConfig:
     symmetry_iterations: int = 10000
     symmetry_pool: int = 2
     symmetry_silhouette_range: float = 0.15
+    hypotheses: int = 1
+    symmetry_hypotheses: int = 4
     pnp: PnPConfig = field(default_factory=PnPConfig)
 
     def __post_init__(self) -> None:
@@ -230,6 +250,11 @@ class InferenceConfig:
             raise ValueError(f"mask_scale must be in (0, 1], got {self.mask_scale}")
         if self.symmetry is not None and not isinstance(self.symmetry, SymmetrySearch):
             raise ValueError(f"symmetry must be a SymmetrySearch or None, got {self.symmetry!r}")
+        if self.hypotheses < 1 or self.symmetry_hypotheses < 1:
+            raise ValueError(
+                f"hypotheses and symmetry_hypotheses must be >= 1, got {self.hypotheses} and "
+                f"{self.symmetry_hypotheses}"
+            )
         if self.symmetry_copies < 2 or self.symmetry_iterations < 1 or self.symmetry_pool < 1:
             raise ValueError(
                 f"symmetry_copies must be >= 2, symmetry_iterations and symmetry_pool >= 1, got "
@@ -252,7 +277,9 @@ class PosePrediction:
             appears once per candidate.
         depth_shift_mm: the RGB-D z correction applied (0 without depth).
         seconds: time per step (``mask``, ``cnn``, ``matching``, ``pnp``, ``rematch``,
-            ``silhouette``, ``depth``, ``total``).
+            ``silhouette``, ``hypotheses``, ``depth``, ``total``); with several hypotheses
+            ``pnp``, ``rematch`` and ``silhouette`` add up their runs and ``hypotheses`` is the
+            renders that compare them.
         crop_mask: ``(size, size)`` bool, the crop pixels taken as the object (the matched pixels
             are drawn from them, the RGB-D correction reads the sensor depth there); None when no
             crop was made.
@@ -354,6 +381,12 @@ class PoseEstimator:
             return self.config.symmetry_silhouette_range
         return self.config.silhouette_range
 
+    @property
+    def hypotheses(self) -> int:
+        """RANSAC runs per image in use: ``config.symmetry_hypotheses`` when a symmetry was
+        found, else ``config.hypotheses``."""
+        return self.config.symmetry_hypotheses if self.symmetric else self.config.hypotheses
+
     @torch.no_grad()
     def _cnn(self, image: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         """U-Net on an ``(H, W, 3)`` float image: ``features (H, W, F)``, ``logits (H, W)``."""
@@ -441,18 +474,32 @@ class PoseEstimator:
             best_pairs = np.unique(pairs, return_index=True)[1]  # each pixel's pairs: best first
         seconds["matching"], clock = time.perf_counter() - clock, time.perf_counter()
         K_crop = crop.intrinsics(K)
-        result: PnPResult = solve_pnp(points, pixels, K_crop, pnp)
-        seconds["pnp"] = time.perf_counter() - clock
-        if not result.success:
+        seconds.update(pnp=0.0, rematch=0.0, silhouette=0.0, hypotheses=0.0)
+        solved = []  # (PnP result, final pose or None) per RANSAC seed
+        for offset in range(self.hypotheses):
+            seeded = dataclasses.replace(pnp, seed=pnp.seed + offset)
+            solved.append(
+                self._solved_pose(
+                    (points, pixels),
+                    (kept_pixels, kept_features),
+                    crop,
+                    K_crop,
+                    pixels_mask,
+                    seeded,
+                    seconds,
+                )
+            )
+        found = [(result, pose) for result, pose in solved if pose is not None]
+        if not found:
+            result = solved[0][0]
             failure = self._failure(mask, crop, (pixels, points, result.inliers), seconds, start)
             return dataclasses.replace(failure, best_pairs=best_pairs)
-        pose, clock = result.pose.copy(), time.perf_counter()
-        if self.config.rematch_pool > 0:
-            pose = self.rematched(pose, kept_pixels, kept_features, K_crop)
-        seconds["rematch"], clock = time.perf_counter() - clock, time.perf_counter()
-        if self.silhouette_range > 0:
-            pose = self.silhouette_corrected(pose, crop, K_crop, pixels_mask.numpy())
-        seconds["silhouette"] = time.perf_counter() - clock
+        result, pose = found[0]
+        if len(found) > 1:
+            clock = time.perf_counter()
+            overlaps = [self.silhouette_iou(p, crop, K_crop, pixels_mask.numpy()) for _, p in found]
+            result, pose = found[int(np.argmax(overlaps))]
+            seconds["hypotheses"] = time.perf_counter() - clock
         seconds["depth"] = 0.0
         seconds["total"] = time.perf_counter() - start
         prediction = PosePrediction(
@@ -470,6 +517,36 @@ class PoseEstimator:
             best_pairs,
         )
         return prediction if depth_mm is None else self.depth_corrected(prediction, K, depth_mm)
+
+    def _solved_pose(self, matches, kept, crop, K_crop, pixels_mask, pnp, seconds):
+        """One hypothesis: PnP-RANSAC on the ``matches`` (points, pixels) with ``pnp``, then
+        re-matching of the ``kept`` (pixels, features) and the silhouette correction; returns
+        ``(PnPResult, pose or None)`` and adds the steps' times to ``seconds``."""
+        clock = time.perf_counter()
+        result: PnPResult = solve_pnp(*matches, K_crop, pnp)
+        seconds["pnp"] += time.perf_counter() - clock
+        if not result.success:
+            return result, None
+        pose, clock = result.pose.copy(), time.perf_counter()
+        if self.config.rematch_pool > 0:
+            pose = self.rematched(pose, *kept, K_crop)
+        seconds["rematch"] += time.perf_counter() - clock
+        clock = time.perf_counter()
+        if self.silhouette_range > 0:
+            pose = self.silhouette_corrected(pose, crop, K_crop, pixels_mask.numpy())
+        seconds["silhouette"] += time.perf_counter() - clock
+        return result, pose
+
+    def silhouette_iou(
+        self, pose: np.ndarray, crop: SquareCrop, K_crop: np.ndarray, mask: np.ndarray
+    ) -> float:
+        """IoU of the NeRF's silhouette (opacity above 0.5) rendered at ``pose`` over the
+        ``crop`` with the ``(size, size)`` bool ``mask``; 0 for a pose behind the camera."""
+        if pose[2, 3] <= 0:
+            return 0.0
+        silhouette = self._render(pose, crop, K_crop).silhouette.numpy() > 0.5
+        union = np.count_nonzero(silhouette | mask)
+        return float(np.count_nonzero(silhouette & mask) / union) if union else 0.0
 
     def depth_corrected(
         self, prediction: PosePrediction, K: np.ndarray, depth_mm: np.ndarray

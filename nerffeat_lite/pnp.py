@@ -114,6 +114,10 @@ class PnPConfig:
             optimisation on each new best model (OpenCV's ``LOCAL_OPTIM_SIGMA``); without it the
             best minimal-sample pose goes straight to ``refine``.
         min_inliers: fewest inliers for a success, at least 4.
+        seed: seed of USAC's draws (``UsacParams.randomGeneratorState``): the same matches and
+            seed give the same pose, other seeds the other hypotheses that
+            `nerffeat_lite.inference.InferenceConfig.hypotheses` compares. The classic methods
+            draw from OpenCV's global RNG instead (``cv2.setRNGSeed``), so they take only 0.
 
     Raises:
         ValueError: naming the field, for an unknown method or a value out of range.
@@ -127,6 +131,7 @@ class PnPConfig:
     refine_error: str = "object_space"
     min_inliers: int = 6
     local_optimisation: bool = False
+    seed: int = 0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -151,6 +156,13 @@ class PnPConfig:
             raise ValueError(f"min_inliers must be an int, got {self.min_inliers!r}")
         if self.min_inliers < _MIN_POINTS:
             raise ValueError(f"min_inliers must be >= {_MIN_POINTS}, got {self.min_inliers}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be an int >= 0, got {self.seed!r}")
+        if self.seed != 0 and self.method != "usac_magsac":
+            raise ValueError(
+                f"seed must be 0 for method {self.method!r} (OpenCV's global RNG draws its "
+                f"samples: cv2.setRNGSeed), got {self.seed}"
+            )
 
 
 @dataclass
@@ -224,6 +236,7 @@ def _ransac(points_3d, pixels, K, config):
         params.maxIterations = int(config.iterations)
         params.confidence = float(config.confidence)
         params.sampler = cv2.SAMPLING_UNIFORM
+        params.randomGeneratorState = int(config.seed)
         params.score = cv2.SCORE_METHOD_MAGSAC
         params.loMethod = (
             cv2.LOCAL_OPTIM_SIGMA if config.local_optimisation else cv2.LOCAL_OPTIM_NULL

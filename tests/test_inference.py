@@ -104,7 +104,13 @@ def test_bad_inputs_are_named():
         InferenceConfig(rematch_thresholds_px=(float("inf"),))
     with pytest.raises(ValueError, match="symmetry must"):
         InferenceConfig(symmetry=True)
-    for name, value in (("symmetry_copies", 1), ("symmetry_iterations", 0), ("symmetry_pool", 0)):
+    for name, value in (
+        ("symmetry_copies", 1),
+        ("symmetry_iterations", 0),
+        ("symmetry_pool", 0),
+        ("hypotheses", 0),
+        ("symmetry_hypotheses", 0),
+    ):
         with pytest.raises(ValueError, match=name):
             InferenceConfig(**{name: value})
 
@@ -285,42 +291,115 @@ def test_rematching_moves_a_pnp_pose_onto_the_pixels_true_points():
     np.testing.assert_allclose(refined[:3, 3], pose[:3, 3], atol=1e-2)
 
 
-def test_the_silhouette_correction_moves_a_misplaced_box_back_to_its_distance():
-    # A 60 x 40 x 30 mm box (normalised frame = object frame / 50 mm) at 500 mm. The mask is the
-    # convex hull of its projected corners (OpenCV, independent of the NeRF renderer); the PnP
-    # pose is 8 % too far or too near. The correction must restore the distance and the rotation.
-    half = np.array([30.0, 20.0, 15.0])
+_BOX_HALF = np.array([30.0, 20.0, 15.0])  # mm; the normalised frame is the object frame / 50 mm
+_BOX_K = np.array([[200.0, 0.0, 80.0], [0.0, 200.0, 60.0], [0.0, 0.0, 1.0]])
+
+
+def _box_estimator(**config) -> PoseEstimator:
+    """An estimator whose NeRF is a 60 x 40 x 30 mm box (`ConstantBox`), cloud one point."""
     bounds = Bounds(
         centre=[0.0, 0.0, 0.0],
         half_extent=[50.0, 50.0, 50.0],
         scale=50.0,
         hull=np.ones((4, 4, 4), dtype=bool),
     )
-    box = ConstantBox(200.0, -half / 50.0, half / 50.0)
+    box = ConstantBox(200.0, -_BOX_HALF / 50.0, _BOX_HALF / 50.0)
     stage1 = Stage1Model(box, bounds, torch.eye(4, dtype=torch.float64), Stage1Config())
-    config = Stage2Config(crop_size=64, unet_widths=(4,), siren_width=8)
-    model = Stage2Model(stage1, SirenField(12, 8), UNet(12, (4,)), config)
+    stage2 = Stage2Config(crop_size=64, unet_widths=(4,), siren_width=8)
+    model = Stage2Model(stage1, SirenField(12, 8), UNet(12, (4,)), stage2)
     cloud = FeatureCloud(points=torch.zeros(1, 3), features=torch.randn(1, 12))
-    estimator = PoseEstimator(model, cloud, InferenceConfig(silhouette_range=0.15))
+    return PoseEstimator(model, cloud, InferenceConfig(**config))
+
+
+def _box_pose(translation=(10.0, -5.0, 500.0)) -> np.ndarray:
     pose = np.eye(4)
     pose[:3, :3] = cv2.Rodrigues(np.array([0.5, -0.3, 0.2]))[0]
-    pose[:3, 3] = [10.0, -5.0, 500.0]
-    K = np.array([[200.0, 0.0, 80.0], [0.0, 200.0, 60.0], [0.0, 0.0, 1.0]])
-    centre = K @ pose[:3, 3]
-    crop = SquareCrop(center=(centre[0] / centre[2], centre[1] / centre[2]), side=40.0, size=64)
-    K_crop = crop.intrinsics(K)
-    corners = np.array(np.meshgrid(*[(-h, h) for h in half])).reshape(3, -1).T
-    projected = (corners @ pose[:3, :3].T + pose[:3, 3]) @ K_crop.T
+    pose[:3, 3] = translation
+    return pose
+
+
+def _box_mask(pose: np.ndarray, K: np.ndarray, size: int = 64) -> np.ndarray:
+    """``(size, size)`` pixel centres inside the convex hull of the box's projected corners
+    (OpenCV, independent of the NeRF renderer)."""
+    corners = np.array(np.meshgrid(*[(-h, h) for h in _BOX_HALF])).reshape(3, -1).T
+    projected = (corners @ pose[:3, :3].T + pose[:3, 3]) @ K.T
     hull = cv2.convexHull((projected[:, :2] / projected[:, 2:]).astype(np.float32))
-    mask = np.array(  # pixel centres inside the hull
-        [[cv2.pointPolygonTest(hull, (u, v), False) > 0 for u in range(64)] for v in range(64)]
+    return np.array(
+        [[cv2.pointPolygonTest(hull, (u, v), False) > 0 for u in range(size)] for v in range(size)]
     )
+
+
+def _box_crop(pose: np.ndarray) -> SquareCrop:
+    centre = _BOX_K @ pose[:3, 3]
+    return SquareCrop(center=(centre[0] / centre[2], centre[1] / centre[2]), side=40.0, size=64)
+
+
+def test_the_silhouette_correction_moves_a_misplaced_box_back_to_its_distance():
+    # The box at 500 mm; the PnP pose is 8 % too far or too near. The correction must restore
+    # the distance and the rotation.
+    estimator = _box_estimator(silhouette_range=0.15)
+    pose = _box_pose()
+    crop = _box_crop(pose)
+    K_crop = crop.intrinsics(_BOX_K)
+    mask = _box_mask(pose, K_crop)
     for factor in (1.08, 0.92):
         misplaced = pose.copy()
         misplaced[:3, 3] *= factor
         corrected = estimator.silhouette_corrected(misplaced, crop, K_crop, mask)
         np.testing.assert_allclose(corrected[:3, :3], pose[:3, :3])
         np.testing.assert_allclose(corrected[:3, 3], pose[:3, 3], rtol=0.015)
+
+
+def test_the_silhouette_iou_is_the_overlap_of_the_boxs_outlines():
+    # Against the hull mask of the true pose: the NeRF's silhouette at a shifted pose overlaps
+    # it as the hull masks of the two poses overlap each other (to the outline's pixels).
+    estimator = _box_estimator()
+    pose = _box_pose()
+    crop = _box_crop(pose)
+    K_crop = crop.intrinsics(_BOX_K)
+    mask = _box_mask(pose, K_crop)
+    assert estimator.silhouette_iou(pose, crop, K_crop, mask) > 0.95
+    for shift in ((8.0, 0.0, 0.0), (0.0, -5.0, 30.0)):
+        moved = _box_pose(pose[:3, 3] + shift)
+        other = _box_mask(moved, K_crop)
+        expected = (mask & other).sum() / (mask | other).sum()
+        assert expected < 0.85
+        iou = estimator.silhouette_iou(moved, crop, K_crop, mask)
+        assert abs(iou - expected) < 0.03, (shift, iou, expected)
+    behind = pose.copy()
+    behind[2, 3] = -500.0
+    assert estimator.silhouette_iou(behind, crop, K_crop, mask) == 0.0
+
+
+def test_hypotheses_keep_the_pose_whose_silhouette_fits_the_mask(monkeypatch):
+    # PnP replaced by one that answers per seed: seed 0 a pose 8 mm off, seed 1 the true pose,
+    # seed 2 nothing. One hypothesis keeps seed 0's pose; three keep the true one.
+    import nerffeat_lite.inference as inference
+
+    pose = _box_pose()
+    wrong = _box_pose(pose[:3, 3] + (8.0, 0.0, 0.0))
+    seeds = []
+
+    def seeded_pnp(points, pixels, K, config):
+        seeds.append(config.seed)
+        if config.seed == 2:
+            return inference.PnPResult(False, np.full((4, 4), np.nan), np.zeros(0, int), 0, np.nan)
+        answer = wrong if config.seed == 0 else pose
+        return inference.PnPResult(True, answer.copy(), np.arange(len(points)), len(points), 0.0)
+
+    monkeypatch.setattr(inference, "solve_pnp", seeded_pnp)
+    height, width = 120, 160
+    image_mask = _box_mask(pose, _BOX_K, size=max(height, width))[:height, :width]
+    rgb = np.zeros((height, width, 3), dtype=np.uint8)
+    found = {}
+    for count in (1, 3):
+        estimator = _box_estimator(hypotheses=count, rematch_pool=0)
+        seeds.clear()
+        prediction = estimator.predict(rgb, _BOX_K, mask=image_mask)
+        assert prediction.success and seeds == list(range(count))
+        found[count] = prediction.pose
+    np.testing.assert_array_equal(found[1], wrong)
+    np.testing.assert_array_equal(found[3], pose)
 
 
 def _box_with_half_turn_features() -> tuple[np.ndarray, torch.Tensor]:
@@ -373,6 +452,8 @@ def test_a_continuous_symmetry_gives_evenly_spaced_copies_and_none_turns_the_sea
     )
     assert estimator.silhouette_range == estimator.config.symmetry_silhouette_range > 0
     assert _cloud_estimator(points, features, symmetry=None).silhouette_range == 0.0
+    assert estimator.hypotheses == estimator.config.symmetry_hypotheses > 1
+    assert _cloud_estimator(points, features, symmetry=None).hypotheses == 1
     pixel, paired = estimator.symmetric_candidates(np.array([[10.0, 0.0, 3.0]]))
     np.testing.assert_array_equal(pixel, [0, 0, 0, 0])
     expected = [[10.0, 0.0, 3.0], [0.0, 10.0, 3.0], [-10.0, 0.0, 3.0], [0.0, -10.0, 3.0]]

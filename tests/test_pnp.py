@@ -162,11 +162,34 @@ def test_bad_values_name_the_argument():
         ("refine_error", "lm"),
         ("local_optimisation", "yes"),
         ("min_inliers", 3),
+        ("seed", -1),
+        ("seed", 1.0),
     ],
 )
 def test_config_checks_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         PnPConfig(**{field: value})
+
+
+def test_the_seed_decides_usacs_draws():
+    # 60 % outliers and 100 iterations: the draws matter. The same seed gives the same pose and
+    # inliers whatever ran before (OpenCV's global generator is disturbed in between); the seeds
+    # 0-5 do not all give the same inliers.
+    rng = np.random.default_rng(6)
+    points, pixels, _ = _matches(rng, 300, _true_pose(rng), noise_px=1.0, outlier_ratio=0.6)
+    inlier_sets = set()
+    for seed in range(6):
+        config = PnPConfig(iterations=100, seed=seed)
+        first = solve_pnp(points, pixels, K, config)
+        cv2.setRNGSeed(1000 + seed)
+        again = solve_pnp(points, pixels, K, config)
+        assert first.success
+        np.testing.assert_array_equal(first.pose, again.pose)
+        np.testing.assert_array_equal(first.inliers, again.inliers)
+        inlier_sets.add(tuple(first.inliers.tolist()))
+    assert len(inlier_sets) > 1
+    with pytest.raises(ValueError, match="seed must be 0 for method 'epnp'"):
+        PnPConfig(method="epnp", seed=1)
 
 
 @pytest.mark.parametrize("method", ["usac_magsac", "epnp"])
