@@ -178,8 +178,9 @@ class InferenceConfig:
         hypotheses: RANSAC runs (seeds ``pnp.seed``, ``pnp.seed + 1``, ...), each re-matched and
             silhouette-corrected, of which the pose whose NeRF silhouette (above 0.5) has the
             largest IoU with the crop's mask is kept (ties: the lowest seed); 1 (the default)
-            runs PnP once, as the paper. Each further run costs its PnP, re-matching and
-            silhouette correction plus one NeRF render.
+            runs PnP once, as the paper. Above 1 it needs ``pnp.method="usac_magsac"``, whose
+            draws `nerffeat_lite.pnp.PnPConfig.seed` seeds. Each further run costs its PnP,
+            re-matching and silhouette correction plus one NeRF render.
         symmetry_hypotheses: ``hypotheses`` when a symmetry was found. On the 7200-step models of
             notebook 05 (seed 0, `benchmarks/inference_variants.py --object O --set steps=7200
             --variant "" --variant "symmetry_hypotheses=4" --variant "symmetry_hypotheses=8"`,
@@ -254,6 +255,11 @@ class InferenceConfig:
             raise ValueError(
                 f"hypotheses and symmetry_hypotheses must be >= 1, got {self.hypotheses} and "
                 f"{self.symmetry_hypotheses}"
+            )
+        if max(self.hypotheses, self.symmetry_hypotheses) > 1 and self.pnp.method != "usac_magsac":
+            raise ValueError(
+                "hypotheses and symmetry_hypotheses above 1 need the seeded RANSAC, pnp.method "
+                f"'usac_magsac', got {self.pnp.method!r} (set both to 1 for it)"
             )
         if self.symmetry_copies < 2 or self.symmetry_iterations < 1 or self.symmetry_pool < 1:
             raise ValueError(

@@ -18,7 +18,7 @@ from nerffeat_lite.inference import (
     _uncrop_mask,
 )
 from nerffeat_lite.mask_head import largest_component
-from nerffeat_lite.pnp import solve_pnp
+from nerffeat_lite.pnp import PnPConfig, solve_pnp
 from nerffeat_lite.stage1 import Stage1Config, Stage1Model
 from nerffeat_lite.stage2 import Stage2Config, Stage2Model
 from nerffeat_lite.stage2_eval import FeatureCloud
@@ -113,6 +113,9 @@ def test_bad_inputs_are_named():
     ):
         with pytest.raises(ValueError, match=name):
             InferenceConfig(**{name: value})
+    with pytest.raises(ValueError, match="seeded RANSAC"):
+        InferenceConfig(pnp=PnPConfig(method="epnp"))
+    InferenceConfig(pnp=PnPConfig(method="epnp"), symmetry_hypotheses=1)
 
 
 def _flat_estimator(config: InferenceConfig) -> PoseEstimator:
