@@ -188,7 +188,8 @@ class InferenceConfig:
             0.78 / 0.88 with 1, **0.90 / 0.90** with 4 (0.91 s per image against 0.18 s), 0.90 /
             0.90 with 8 (1.6 s); the brick 0.80 / 0.85 with 1, 0.82 / 0.90 with 4 (0.23 s against
             0.06 s). The ring's seed-1 model (``--seed 1``, trained by `benchmarks/stage2.py
-            --object ring --seed 1 --set steps=7200`): 0.85 / 0.75 with 1, 0.90 / 0.88 with 4.
+            --object ring --seed 1 --set steps=7200`): 0.85 / 0.75 with 1, 0.90 / 0.88 with 4;
+            the brick's seed-1 model: 0.80 / 0.72 with 1, 0.90 / 0.80 with 4.
             On the ring's views that 4 hypotheses still miss, every seed's pose has a
             silhouette IoU near 0.5: RANSAC finds the same wrong pose each time.
         pnp: PnP-RANSAC settings.
