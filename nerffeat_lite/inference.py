@@ -493,7 +493,7 @@ class PoseEstimator:
                     (kept_pixels, kept_features),
                     crop,
                     K_crop,
-                    pixels_mask,
+                    pixels_mask.numpy(),
                     seeded,
                     seconds,
                 )
@@ -527,10 +527,20 @@ class PoseEstimator:
         )
         return prediction if depth_mm is None else self.depth_corrected(prediction, K, depth_mm)
 
-    def _solved_pose(self, matches, kept, crop, K_crop, pixels_mask, pnp, seconds):
+    def _solved_pose(
+        self,
+        matches: tuple[np.ndarray, np.ndarray],
+        kept: tuple[np.ndarray, torch.Tensor],
+        crop: SquareCrop,
+        K_crop: np.ndarray,
+        crop_pixels: np.ndarray,
+        pnp: PnPConfig,
+        seconds: dict[str, float],
+    ) -> tuple[PnPResult, np.ndarray | None]:
         """One hypothesis: PnP-RANSAC on the ``matches`` (points, pixels) with ``pnp``, then
-        re-matching of the ``kept`` (pixels, features) and the silhouette correction; returns
-        ``(PnPResult, pose or None)`` and adds the steps' times to ``seconds``."""
+        re-matching of the ``kept`` (pixels, features) and the silhouette correction against the
+        ``(size, size)`` bool ``crop_pixels``; returns ``(PnPResult, pose or None)`` and adds the
+        steps' times to ``seconds``."""
         clock = time.perf_counter()
         result: PnPResult = solve_pnp(*matches, K_crop, pnp)
         seconds["pnp"] += time.perf_counter() - clock
@@ -542,7 +552,7 @@ class PoseEstimator:
         seconds["rematch"] += time.perf_counter() - clock
         clock = time.perf_counter()
         if self.silhouette_range > 0:
-            pose = self.silhouette_corrected(pose, crop, K_crop, pixels_mask.numpy())
+            pose = self.silhouette_corrected(pose, crop, K_crop, crop_pixels)
         seconds["silhouette"] += time.perf_counter() - clock
         return result, pose
 
