@@ -181,15 +181,18 @@ class InferenceConfig:
             runs PnP once, as the paper. Above 1 it needs ``pnp.method="usac_magsac"``, whose
             draws `nerffeat_lite.pnp.PnPConfig.seed` seeds. Each further run costs its PnP,
             re-matching and silhouette correction plus one NeRF render.
-        symmetry_hypotheses: ``hypotheses`` when a symmetry was found. On the 7200-step models of
-            notebook 05 (seed 0, `benchmarks/inference_variants.py --object O --set steps=7200
+        symmetry_hypotheses: ``hypotheses`` when a symmetry was found. On the cached 7200-step
+            seed-0 models (the brick's trained by `benchmarks/stage2.py --object brick --seed 0
+            --set steps=7200`; `benchmarks/inference_variants.py --object O --set steps=7200
             --variant "" --variant "symmetry_hypotheses=4" --variant "symmetry_hypotheses=8"`,
             40 clean views, ADD-S with the mask head's / the dataset's masks): the ring
             0.78 / 0.88 with 1, **0.90 / 0.90** with 4 (0.91 s per image against 0.18 s), 0.90 /
             0.90 with 8 (1.6 s); the brick 0.80 / 0.85 with 1, 0.82 / 0.90 with 4 (0.23 s against
             0.06 s). The ring's seed-1 model (``--seed 1``, trained by `benchmarks/stage2.py
             --object ring --seed 1 --set steps=7200`): 0.85 / 0.75 with 1, 0.90 / 0.88 with 4;
-            the brick's seed-1 model: 0.80 / 0.72 with 1, 0.90 / 0.80 with 4.
+            the brick's seed-1 model: 0.80 / 0.72 with 1, 0.90 / 0.80 with 4. The brick trained
+            in notebook 05's worker (same settings, not bit-identical): 0.78 / 0.80 with 1,
+            0.88 / 0.88 with 4.
             On the ring's views that 4 hypotheses still miss, every seed's pose has a
             silhouette IoU near 0.5: RANSAC finds the same wrong pose each time.
         pnp: PnP-RANSAC settings.
@@ -483,6 +486,7 @@ class PoseEstimator:
             best_pairs = np.unique(pairs, return_index=True)[1]  # each pixel's pairs: best first
         seconds["matching"], clock = time.perf_counter() - clock, time.perf_counter()
         K_crop = crop.intrinsics(K)
+        crop_pixels = pixels_mask.numpy()
         seconds.update(pnp=0.0, rematch=0.0, silhouette=0.0, hypotheses=0.0)
         solved = []  # (PnP result, final pose or None) per RANSAC seed
         for offset in range(self.hypotheses):
@@ -493,7 +497,7 @@ class PoseEstimator:
                     (kept_pixels, kept_features),
                     crop,
                     K_crop,
-                    pixels_mask.numpy(),
+                    crop_pixels,
                     seeded,
                     seconds,
                 )
@@ -506,7 +510,7 @@ class PoseEstimator:
         result, pose = found[0]
         if len(found) > 1:
             clock = time.perf_counter()
-            overlaps = [self.silhouette_iou(p, crop, K_crop, pixels_mask.numpy()) for _, p in found]
+            overlaps = [self.silhouette_iou(p, crop, K_crop, crop_pixels) for _, p in found]
             result, pose = found[int(np.argmax(overlaps))]
             seconds["hypotheses"] = time.perf_counter() - clock
         seconds["depth"] = 0.0
@@ -522,7 +526,7 @@ class PoseEstimator:
             result.inliers,
             0.0,
             seconds,
-            pixels_mask.numpy(),
+            crop_pixels,
             best_pairs,
         )
         return prediction if depth_mm is None else self.depth_corrected(prediction, K, depth_mm)
