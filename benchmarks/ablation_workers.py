@@ -16,9 +16,9 @@ import time
 
 import torch
 
-from nerffeat_lite.ablation import AblationRow, run_rows
 from nerffeat_lite.cache import CACHE_ENV, synthetic_dataset
 from nerffeat_lite.config import preset
+from nerffeat_lite.experiments.ablation import AblationRow, run_rows
 
 
 def main() -> None:

@@ -23,8 +23,8 @@ from trained import model_and_cloud
 from data_synth import make_object
 from nerffeat_lite.bop.models import load_models_info
 from nerffeat_lite.config import preset
-from nerffeat_lite.inference import PoseEstimator
-from nerffeat_lite.pose_eval import evaluate_poses
+from nerffeat_lite.evaluation.pose_scoring import evaluate_poses
+from nerffeat_lite.inference.estimator import PoseEstimator
 
 
 def spread_scale(pixels: np.ndarray, projections: np.ndarray) -> float:

@@ -3,7 +3,7 @@
 Usage: .venv/bin/python benchmarks/cloud_symmetry.py [--objects gadget brick ring]
 
 Loads (or trains) each object's full-profile stage 1 and 2, builds notebook 04's feature cloud
-(object frame, mm) and runs `nerffeat_lite.cloud_symmetry.find_cloud_symmetry` with the
+(object frame, mm) and runs `nerffeat_lite.inference.cloud_symmetry.find_cloud_symmetry` with the
 profile's settings. Prints the twins' singular values (a small last one: the chords share one
 perpendicular axis), the axis and its angle to the symmetry axes of models_info (read for this
 comparison only: the continuous axis, or the axis of each discrete half turn), the chance level
@@ -19,9 +19,9 @@ import numpy as np
 from trained import model_and_cloud
 
 from nerffeat_lite.bop import load_models_info
-from nerffeat_lite.cloud_symmetry import find_cloud_symmetry
 from nerffeat_lite.config import preset
-from nerffeat_lite.inference import object_points
+from nerffeat_lite.inference.cloud_symmetry import find_cloud_symmetry
+from nerffeat_lite.inference.estimator import object_points
 
 
 def reference_axes(info) -> list[np.ndarray]:

@@ -9,7 +9,7 @@ intrinsics, one ray per crop pixel centre): what a field with the true geometry 
 renders, since a field is rendered the same way.
 
 - IoU: the true silhouette against the crop's mask cut two ways, nearest neighbour and
-  `nerffeat_lite.crops.crop_mask` (bilinear, cut at 0.5; the evaluation's).
+  `nerffeat_lite.geometry.crops.crop_mask` (bilinear, cut at 0.5; the evaluation's).
 - PSNR: the true rendering against the segmented colour crop (`stage1_eval`'s target). The crop
   is resampled bilinearly from the aliased source image (one ray per source pixel), so its edges
   are blends that no single ray per crop pixel reproduces: a fitted field, which averages many
@@ -32,7 +32,7 @@ from nerffeat_lite.bop.images import load_mask, load_rgb
 from nerffeat_lite.bop.reader import BopDataset
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
-from nerffeat_lite.crops import crop_image, crop_mask, square_crop_around_mask
+from nerffeat_lite.geometry.crops import crop_image, crop_mask, square_crop_around_mask
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:

@@ -13,8 +13,8 @@ import time
 import torch
 
 from nerffeat_lite.fields import GridField, NerfMLPField
-from nerffeat_lite.sampling import ray_box_intersection, stratified_samples
-from nerffeat_lite.volume_rendering import render_rays
+from nerffeat_lite.rendering.sampling import ray_box_intersection, stratified_samples
+from nerffeat_lite.rendering.volume import render_rays
 
 RAYS, SAMPLES = 4096, 64
 

@@ -21,11 +21,11 @@ from overrides import add_set_option, apply_overrides
 from data_synth import make_object
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
-from nerffeat_lite.inference import InferenceConfig, PoseEstimator
-from nerffeat_lite.pose_eval import evaluate_poses
-from nerffeat_lite.stage2_artifacts import stage2_model
-from nerffeat_lite.stage2_eval import feature_cloud
-from nerffeat_lite.surface import surface_maps
+from nerffeat_lite.evaluation.pose_scoring import evaluate_poses
+from nerffeat_lite.inference.estimator import InferenceConfig, PoseEstimator
+from nerffeat_lite.stage2.artifacts import stage2_model
+from nerffeat_lite.stage2.evaluate import feature_cloud
+from nerffeat_lite.stage2.surface import surface_maps
 from nerffeat_lite.views import load_views
 
 TARGETS = {"add_clean": 0.95, "add_occluded": 0.70, "ms_per_image": 35.0}

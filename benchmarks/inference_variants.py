@@ -23,8 +23,8 @@ import numpy as np
 from overrides import add_model_options, apply_overrides, model_config
 from trained import model_and_cloud
 
-from nerffeat_lite.inference import PoseEstimator
-from nerffeat_lite.pose_eval import evaluate_poses
+from nerffeat_lite.evaluation.pose_scoring import evaluate_poses
+from nerffeat_lite.inference.estimator import PoseEstimator
 
 
 def split_assignments(text: str) -> list[str]:

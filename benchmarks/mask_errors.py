@@ -23,9 +23,9 @@ from overrides import add_model_options, model_config
 
 from data_synth import make_object
 from nerffeat_lite.cache import synthetic_dataset
-from nerffeat_lite.pose_eval import CLEAN_VISIBILITY
-from nerffeat_lite.stage2_artifacts import stage2_model
-from nerffeat_lite.stage2_eval import cnn_outputs
+from nerffeat_lite.evaluation.pose_scoring import CLEAN_VISIBILITY
+from nerffeat_lite.stage2.artifacts import stage2_model
+from nerffeat_lite.stage2.evaluate import cnn_outputs
 from nerffeat_lite.views import load_views
 
 BANDS_PX = ((0.0, 1.0), (1.0, 2.0), (2.0, 4.0), (4.0, np.inf))

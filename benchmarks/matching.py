@@ -6,7 +6,8 @@ Usage: .venv/bin/python benchmarks/matching.py [--queries 400] [--keys 13129] [-
 A crop's matched pixels (``--queries``, the inference default ``max_matches``) against a feature
 cloud of ``--keys`` points (13,129 for the gadget at the default spacing), 12-d features. Times
 the whole ``(M, N)`` matrix with numpy's argmax (what inference did before) and
-`nerffeat_lite.matching.best_matches` at several block sizes, rounds alternating so the machine's
+`nerffeat_lite.inference.matching.best_matches` at several block sizes, rounds alternating so the
+machine's
 drifting load hits all alike; checks that every way finds the same matches. Prints ms per call;
 asserts nothing.
 """
@@ -17,7 +18,7 @@ import time
 import numpy as np
 import torch
 
-from nerffeat_lite.matching import best_matches
+from nerffeat_lite.inference.matching import best_matches
 
 
 def whole_matrix(queries: torch.Tensor, keys_t: torch.Tensor) -> np.ndarray:

@@ -5,7 +5,7 @@ import ast
 import dataclasses
 
 from nerffeat_lite.config import SeriesConfig, preset
-from nerffeat_lite.stage2 import Stage2Config
+from nerffeat_lite.stage2.train import Stage2Config
 
 
 def add_set_option(parser: argparse.ArgumentParser, settings: type) -> None:

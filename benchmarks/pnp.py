@@ -12,7 +12,7 @@ success rate (solver success, rotation error < 1 deg and translation error < 1 %
 distance), median rotation error (deg), median translation error (% of distance), median
 inlier recall and precision, and median time (ms, refinement included). The noise is on the
 pixels, where the reprojection polish is the right fit; the default polish, the object-space one,
-is for noise on the 3D points (`nerffeat_lite.pnp.PnPConfig`). Runs single-threaded
+is for noise on the 3D points (`nerffeat_lite.inference.pnp.PnPConfig`). Runs single-threaded
 (OpenCV and BLAS) so times compare across machines with background load; asserts nothing.
 """
 
@@ -26,7 +26,7 @@ import time  # noqa: E402
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from nerffeat_lite.pnp import METHODS, REFINE_ERRORS, PnPConfig, solve_pnp  # noqa: E402
+from nerffeat_lite.inference.pnp import METHODS, REFINE_ERRORS, PnPConfig, solve_pnp  # noqa: E402
 
 K = np.array([[300.0, 0.0, 80.0], [0.0, 300.0, 60.0], [0.0, 0.0, 1.0]])
 WIDTH, HEIGHT = 160, 120

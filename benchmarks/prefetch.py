@@ -9,7 +9,7 @@ alike), and prints each run's seconds and the mean time per step. The settings:
 
 - one thread, batches made ahead by a worker process (the previous default);
 - ``--threads`` threads (default: torch's), batches made in the loop (the default where no core
-  is spare beyond torch's threads, `nerffeat_lite.prefetch.default_workers`);
+  is spare beyond torch's threads, `nerffeat_lite.stage2.prefetch.default_workers`);
 - ``--threads`` threads, batches made by a worker.
 
 Runs with the same thread count train the same model (the batch stream does not depend on the
@@ -24,9 +24,9 @@ import torch
 from data_synth import make_object
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
-from nerffeat_lite.stage1_artifacts import stage1_model
-from nerffeat_lite.stage2 import fit_stage2
-from nerffeat_lite.surface import surface_maps
+from nerffeat_lite.stage1.artifacts import stage1_model
+from nerffeat_lite.stage2.surface import surface_maps
+from nerffeat_lite.stage2.train import fit_stage2
 from nerffeat_lite.views import load_views
 
 

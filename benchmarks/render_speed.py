@@ -9,7 +9,7 @@ import time
 import torch
 
 from nerffeat_lite.fields import SoftSphere
-from nerffeat_lite.render_image import render_image
+from nerffeat_lite.rendering.images import render_image
 
 
 def main() -> None:

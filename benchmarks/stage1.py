@@ -19,8 +19,8 @@ from overrides import add_set_option, apply_overrides
 from data_synth import make_object
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
-from nerffeat_lite.stage1 import Stage1Config, fit_stage1
-from nerffeat_lite.stage1_eval import chamfer_to_model, evaluate_stage1, object_mesh
+from nerffeat_lite.stage1.evaluate import chamfer_to_model, evaluate_stage1, object_mesh
+from nerffeat_lite.stage1.train import Stage1Config, fit_stage1
 from nerffeat_lite.views import load_views
 
 TARGET_DB = 25.0

@@ -15,7 +15,7 @@ also tracked during training (their time is excluded from the clock), and an unt
 feature field give the chance level. ``--seed`` replaces the profile's seed (0) for both stages, to
 see how much of a difference between settings is one run's luck. ``--cnn-from`` starts the U-Net
 from another object's full-profile U-Net (loaded from the cache or trained first;
-`nerffeat_lite.stage2.fit_stage2`'s ``initial_cnn``). The trained model is cached where the
+`nerffeat_lite.stage2.train.fit_stage2`'s ``initial_cnn``). The trained model is cached where the
 notebooks look for it, except with ``--cnn-from`` (it is not the pipeline's model). Prints
 figures; asserts nothing.
 """
@@ -31,12 +31,12 @@ from data_synth import make_object
 from nerffeat_lite.bop import load_models_info
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
-from nerffeat_lite.metrics import symmetry_transforms
-from nerffeat_lite.stage1_artifacts import stage1_cache_path, stage1_model
-from nerffeat_lite.stage2 import Stage2Config, fit_stage2, untrained_stage2
-from nerffeat_lite.stage2_artifacts import save_stage2, stage2_cache_path, stage2_model
-from nerffeat_lite.stage2_eval import evaluate_stage2, feature_cloud
-from nerffeat_lite.surface import surface_maps
+from nerffeat_lite.evaluation.metrics import symmetry_transforms
+from nerffeat_lite.stage1.artifacts import stage1_cache_path, stage1_model
+from nerffeat_lite.stage2.artifacts import save_stage2, stage2_cache_path, stage2_model
+from nerffeat_lite.stage2.evaluate import evaluate_stage2, feature_cloud
+from nerffeat_lite.stage2.surface import surface_maps
+from nerffeat_lite.stage2.train import Stage2Config, fit_stage2, untrained_stage2
 from nerffeat_lite.views import load_views
 
 TARGETS = {"correspondence_accuracy": 0.80, "mask_iou": 0.95, "seconds": 180.0}

@@ -8,14 +8,16 @@ batches made beforehand (the augmentation is left out, as the batch worker makes
 
 - ``upsampled``: `UNet.forward` (all 13 output channels upsampled to the crop size), then
   `sample_features` at the pixels (what stage 2 did before);
-- ``strided, contiguous``: `nerffeat_lite.stage2.cnn_outputs_at` (features sampled from the output
+- ``strided, contiguous``: `nerffeat_lite.stage2.train.cnn_outputs_at` (features sampled from the
+output
   before the upsampling, only the mask channel upsampled), the U-Net in the contiguous (NCHW)
   layout (what stage 2 did before 2026-12-18);
 - ``strided``: the same in the channels-last layout (`UNet.use_channels_last`; what stage 2 does);
 - ``bilinear decoder``: ``strided`` with the U-Net's decoder upsampling bilinearly
   (``Stage2Config.unet_upsample``; nearest is the default since 2026-12-18);
 - ``logsumexp InfoNCE``: ``strided`` with the loss computed as ``logsumexp(logits) - logit_0``
-  (what `nerffeat_lite.infonce.info_nce` did before 2026-12-18; the same loss up to rounding).
+  (what `nerffeat_lite.stage2.infonce.info_nce` did before 2026-12-18; the same loss up to
+  rounding).
 
 The first three give the same features at integer pixels (tests/test_stage2.py,
 tests/test_unet.py).
@@ -32,17 +34,17 @@ import torch
 from data_synth import make_object
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
-from nerffeat_lite.infonce import info_nce
-from nerffeat_lite.mask_loss import mask_loss
-from nerffeat_lite.stage1_artifacts import stage1_model
-from nerffeat_lite.stage2 import (
+from nerffeat_lite.stage1.artifacts import stage1_model
+from nerffeat_lite.stage2.infonce import info_nce
+from nerffeat_lite.stage2.mask_loss import mask_loss
+from nerffeat_lite.stage2.surface import surface_maps
+from nerffeat_lite.stage2.train import (
     TrainingBatches,
     cnn_outputs_at,
     feature_optimizer,
     sample_features,
     untrained_stage2,
 )
-from nerffeat_lite.surface import surface_maps
 from nerffeat_lite.views import load_views
 
 

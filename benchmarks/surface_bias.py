@@ -5,11 +5,12 @@ Usage: .venv/bin/python benchmarks/surface_bias.py [--objects gadget brick ring]
 
 Loads (or fits) each object's full-profile stage 1 and renders its 60 training views' masked rays
 (``--samples`` per ray). For the expected depth and each weight quantile
-(`nerffeat_lite.volume_rendering.quantile_depth`) it places a point on every ray of an opaque
-pixel, thins the points as the feature cloud is thinned (`nerffeat_lite.surface.thin_points`,
+(`nerffeat_lite.rendering.volume.quantile_depth`) it places a point on every ray of an opaque
+pixel, thins the points as the feature cloud is thinned (`nerffeat_lite.stage2.surface.thin_points`,
 the inference's cloud spacing), maps them to the object frame and prints the signed distance to
 the true mesh along its normal (+ outside): mean, median, and the median of its absolute value.
-This is the measurement behind `nerffeat_lite.surface.SURFACE_QUANTILE`. Reads the CAD model (an
+This is the measurement behind `nerffeat_lite.stage2.surface.SURFACE_QUANTILE`. Reads the CAD model
+(an
 evaluation-only script). Prints figures; asserts nothing.
 """
 
@@ -21,15 +22,15 @@ from add_gap import signed_surface_distance
 
 from data_synth import make_object
 from nerffeat_lite.cache import synthetic_dataset
-from nerffeat_lite.cameras import camera_rays, pixel_grid
 from nerffeat_lite.config import preset
-from nerffeat_lite.inference import object_points
-from nerffeat_lite.sampling import ray_box_intersection, stratified_samples
-from nerffeat_lite.stage1 import UNIT_BOX
-from nerffeat_lite.stage1_artifacts import stage1_model
-from nerffeat_lite.surface import thin_points
+from nerffeat_lite.geometry.cameras import camera_rays, pixel_grid
+from nerffeat_lite.inference.estimator import object_points
+from nerffeat_lite.rendering.sampling import ray_box_intersection, stratified_samples
+from nerffeat_lite.rendering.volume import quantile_depth, render_rays
+from nerffeat_lite.stage1.artifacts import stage1_model
+from nerffeat_lite.stage1.train import UNIT_BOX
+from nerffeat_lite.stage2.surface import thin_points
 from nerffeat_lite.views import load_views
-from nerffeat_lite.volume_rendering import quantile_depth, render_rays
 
 
 @torch.no_grad()

@@ -3,10 +3,10 @@
 from data_synth import make_object
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import SeriesConfig
-from nerffeat_lite.stage2 import Stage2Model
-from nerffeat_lite.stage2_artifacts import stage2_model
-from nerffeat_lite.stage2_eval import FeatureCloud, feature_cloud
-from nerffeat_lite.surface import surface_maps
+from nerffeat_lite.stage2.artifacts import stage2_model
+from nerffeat_lite.stage2.evaluate import FeatureCloud, feature_cloud
+from nerffeat_lite.stage2.surface import surface_maps
+from nerffeat_lite.stage2.train import Stage2Model
 from nerffeat_lite.views import load_views
 
 

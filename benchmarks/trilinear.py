@@ -21,7 +21,7 @@ from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
 from nerffeat_lite.fields import grid as grid_module
 from nerffeat_lite.fields.trilinear import trilinear
-from nerffeat_lite.stage1 import fit_stage1
+from nerffeat_lite.stage1.train import fit_stage1
 from nerffeat_lite.views import load_views
 
 

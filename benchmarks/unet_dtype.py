@@ -2,11 +2,12 @@
 
 Usage: .venv/bin/python benchmarks/unet_dtype.py [--threads 2] [--rounds 5] [--steps 10]
 
-`nerffeat_lite.config.full_stage2` reads the CPU's flags (`nerffeat_lite.unet.native_bfloat16`):
+`nerffeat_lite.config.full_stage2` reads the CPU's flags
+(`nerffeat_lite.stage2.unet.native_bfloat16`):
 where bfloat16 is native it trains the full-resolution U-Net in bfloat16, elsewhere the
 half-resolution one in float32. This script times one training step (forward, backward, Adam) of
 both U-Nets in both precisions on a batch like stage 2's (8 crops of 64 px; the norm, decoder
-and layout of `nerffeat_lite.stage2.Stage2Config`'s defaults), the four alternating for
+and layout of `nerffeat_lite.stage2.train.Stage2Config`'s defaults), the four alternating for
 ``--rounds`` rounds so that the machine's drifting load hits all alike, and prints the median ms
 per step, the flags, and the choice the profile makes here. The choice is right where the
 full-resolution bfloat16 step costs well under the float32 one. Prints figures; asserts nothing.
@@ -20,8 +21,8 @@ import time
 import torch
 
 from nerffeat_lite.config import full_resolution_stage2, full_stage2
-from nerffeat_lite.stage2 import Stage2Config, make_unet
-from nerffeat_lite.unet import UNet, native_bfloat16
+from nerffeat_lite.stage2.train import Stage2Config, make_unet
+from nerffeat_lite.stage2.unet import UNet, native_bfloat16
 
 BATCH, CROP = 8, 64
 HALF = Stage2Config()  # the defaults: the half-resolution U-Net

@@ -99,7 +99,7 @@ def source_files(*modules: str) -> list[tuple[str, Path]]:
     executed. Importing ``a.b.c`` counts ``a/__init__.py`` and ``a/b/__init__.py`` too.
 
     Args:
-        modules: dotted module names in `TRACKED_PACKAGES`, e.g. ``"nerffeat_lite.stage1"``.
+        modules: dotted module names in `TRACKED_PACKAGES`, e.g. ``"nerffeat_lite.stage1.train"``.
 
     Returns:
         ``(module name, path)`` pairs sorted by name.

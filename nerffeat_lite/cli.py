@@ -65,14 +65,14 @@ from nerffeat_lite.bop.jsonfile import read_json
 from nerffeat_lite.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
 from nerffeat_lite.config import PROFILES, preset
 from nerffeat_lite.errors import FileProblem
-from nerffeat_lite.inference import PoseEstimator
-from nerffeat_lite.metrics import PoseErrors, pose_errors, summarise, symmetry_transforms
-from nerffeat_lite.stage1 import fit_stage1
-from nerffeat_lite.stage1_artifacts import load_stage1, save_stage1
-from nerffeat_lite.stage2 import Stage2Model, fit_stage2
-from nerffeat_lite.stage2_artifacts import load_stage2, save_stage2
-from nerffeat_lite.stage2_eval import FeatureCloud, feature_cloud
-from nerffeat_lite.surface import surface_maps
+from nerffeat_lite.evaluation.metrics import PoseErrors, pose_errors, summarise, symmetry_transforms
+from nerffeat_lite.inference.estimator import PoseEstimator
+from nerffeat_lite.stage1.artifacts import load_stage1, save_stage1
+from nerffeat_lite.stage1.train import fit_stage1
+from nerffeat_lite.stage2.artifacts import load_stage2, save_stage2
+from nerffeat_lite.stage2.evaluate import FeatureCloud, feature_cloud
+from nerffeat_lite.stage2.surface import surface_maps
+from nerffeat_lite.stage2.train import Stage2Model, fit_stage2
 from nerffeat_lite.views import load_views
 
 __all__ = [

@@ -12,10 +12,10 @@ import os
 from dataclasses import dataclass, field
 
 from data_synth import SynthConfig
-from nerffeat_lite.inference import InferenceConfig
-from nerffeat_lite.stage1 import Stage1Config
-from nerffeat_lite.stage2 import Stage2Config
-from nerffeat_lite.unet import native_bfloat16
+from nerffeat_lite.inference.estimator import InferenceConfig
+from nerffeat_lite.stage1.train import Stage1Config
+from nerffeat_lite.stage2.train import Stage2Config
+from nerffeat_lite.stage2.unet import native_bfloat16
 
 __all__ = [
     "PROFILE_ENV",
@@ -156,7 +156,8 @@ class SeriesConfig:
             texture-less objects give few poses yet (full profile, 2026-12-19, 4800 steps: brick
             and ring ADD-S 0.42 and 0.80 with the mask head's masks).
         symmetry_any_gate: the fraction of a symmetric object's matches that must lie on *some*
-            symmetric copy of the true point (`nerffeat_lite.symmetry_bias`), and above the
+            symmetric copy of the true point (`nerffeat_lite.evaluation.symmetry_bias`), and above
+            the
             regression baseline's (full, 2026-12-19: brick 0.52 vs 0.05, ring 0.99 vs 0.00).
         ablation_views: training-view counts of notebook 06's rows.
         ablation_mask_errors: segmentation errors of notebook 06's rows.
@@ -202,7 +203,7 @@ def full_stage2() -> Stage2Config:
     """The full profile's stage 2 on this machine's CPU: a full-resolution U-Net where the CPU
     trains one within the 3-minute target on 2 cores, the half-resolution defaults elsewhere.
 
-    Where the CPU computes bfloat16 in hardware (`nerffeat_lite.unet.native_bfloat16`; the
+    Where the CPU computes bfloat16 in hardware (`nerffeat_lite.stage2.unet.native_bfloat16`; the
     U-Net then runs in it, ``unet_dtype="auto"``), the U-Net runs at the crop's full resolution
     (``unet_stem_stride=1``), with widths (32, 48, 96), for 2400 steps, its mask loss's Dice term
     weighted 1.5 (``mask_dice``). On 2 cores of an Intel
@@ -230,7 +231,7 @@ def full_stage2() -> Stage2Config:
     1.5 keeps the IoU target on every seed with a margin and costs occluded poses that stay
     above their target (0.70); 2 costs twice as many. These models upsampled bilinearly in the
     U-Net's decoder; the nearest-neighbour decoder used since is as good and 7 % faster
-    (`nerffeat_lite.stage2.Stage2Config.unet_upsample`).
+    (`nerffeat_lite.stage2.train.Stage2Config.unet_upsample`).
 
     Its deepest level's two convolutions are dilated 4 times (``unet_bottleneck_dilation``),
     which widens its receptive field at the same cost: a pixel on the brick's uniformly shaded
@@ -310,14 +311,15 @@ def preset(name: str) -> SeriesConfig:
             # 200 steps and the full profile's narrower U-Net before 2026-12-18
             # (`Stage2Config.unet_widths`): the quick trainings give no poses on the symmetric
             # objects either way, and notebooks 05 and 06 missed their 3 minutes. `python -m
-            # nerffeat_lite.series --profile quick --only 03 04 05 06`, empty cache, one run each:
+            # nerffeat_lite.experiments.series --profile quick --only 03 04 05 06`, empty cache, one
+            # run each:
             # 300 steps, (40, 40, 64): 05 290 s, 06 208 s; (32, 32, 64): 263 / 196 s; with the
             # chance-corrected symmetry search and notebook 05's pretrained row in the full
             # profile only: 195 / 157 s; 200 steps: 163 / 126 s (in a slower phase of the
             # machine: notebook 04 took 52 ms per image, 34 the run before).
             stage2=Stage2Config(steps=200, warmup_steps=20, unet_widths=(32, 32, 64)),
             # IoU on crops centred on the object: lower since the wider default augmentation
-            # (nerffeat_lite.augment.AugmentConfig), which raised the whole-image mask IoU.
+            # (nerffeat_lite.stage2.augment.AugmentConfig), which raised the whole-image mask IoU.
             stage2_gate=CorrespondenceGate(accuracy=0.08, iou=0.45),
             inference_gate=PoseGate(add_clean=None, adds_clean_gt_mask=0.1),
             symmetry_objects=("brick",),

@@ -1,7 +1,8 @@
 """Posed, segmented square crops of one object: what the stages train and evaluate on.
 
 Training sees weak labels only: poses relative to the first training frame (the anchor; see
-`nerffeat_lite.poses`). Evaluation views are expressed relative to the same anchor, so a field
+`nerffeat_lite.geometry.poses`). Evaluation views are expressed relative to the same anchor, so a
+field
 fitted in the anchor frame can render them.
 """
 
@@ -16,9 +17,9 @@ import numpy as np
 import torch
 
 from nerffeat_lite.bop import BopDataset, BopError, load_depth, load_mask, load_rgb, validate
-from nerffeat_lite.cameras import invert_pose
-from nerffeat_lite.crops import crop_image, crop_mask, square_crop_around_mask
-from nerffeat_lite.poses import relative_to_anchor
+from nerffeat_lite.geometry.cameras import invert_pose
+from nerffeat_lite.geometry.crops import crop_image, crop_mask, square_crop_around_mask
+from nerffeat_lite.geometry.poses import relative_to_anchor
 
 __all__ = ["PosedViews", "load_views"]
 
@@ -92,7 +93,7 @@ def load_views(
             the background, as a CNN sees a test image.
         mask_transform: applied to each full-size visible mask as ``mask_transform(mask, im_id)``
             before anything uses it (crop box, segmentation, mask labels), e.g. the segmentation
-            errors of `nerffeat_lite.mask_errors`.
+            errors of `nerffeat_lite.experiments.mask_errors`.
 
     Returns:
         `PosedViews`. Raises `nerffeat_lite.bop.BopError` for bad input files.

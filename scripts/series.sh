@@ -3,4 +3,4 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup_env.sh
-exec .venv/bin/python -m nerffeat_lite.series --out outputs "$@"
+exec .venv/bin/python -m nerffeat_lite.experiments.series --out outputs "$@"

@@ -3,11 +3,11 @@
 import pytest
 
 from data_synth import SynthConfig
-from nerffeat_lite.augment import AugmentConfig
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import SeriesConfig
-from nerffeat_lite.stage1 import Stage1Config
-from nerffeat_lite.stage2 import Stage2Config
+from nerffeat_lite.stage1.train import Stage1Config
+from nerffeat_lite.stage2.augment import AugmentConfig
+from nerffeat_lite.stage2.train import Stage2Config
 
 
 @pytest.fixture(scope="session")

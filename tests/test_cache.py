@@ -16,16 +16,22 @@ def test_changed_configuration_changes_the_key():
 
 
 def test_code_version_depends_on_the_modules_hashed():
-    assert code_version("data_synth") != code_version("nerffeat_lite.stage1_artifacts")
+    assert code_version("data_synth") != code_version("nerffeat_lite.stage1.artifacts")
     assert code_version("data_synth") == code_version("data_synth")
 
 
 def test_stage1_code_is_followed_through_imports_but_inference_is_not():
-    names = {name for name, _ in source_files("nerffeat_lite.stage1_artifacts")}
-    expected = {"nerffeat_lite.stage1", "nerffeat_lite.fields.grid", "nerffeat_lite.bop.reader"}
+    names = {name for name, _ in source_files("nerffeat_lite.stage1.artifacts")}
+    expected = {
+        "nerffeat_lite.stage1.train",
+        "nerffeat_lite.fields.grid",
+        "nerffeat_lite.bop.reader",
+    }
     assert expected <= names
-    assert "nerffeat_lite.inference" not in names
-    assert "nerffeat_lite.inference" in {n for n, _ in source_files("nerffeat_lite.ablation")}
+    assert "nerffeat_lite.inference.estimator" not in names
+    assert "nerffeat_lite.inference.estimator" in {
+        n for n, _ in source_files("nerffeat_lite.experiments.ablation")
+    }
 
 
 def test_unknown_module_is_refused():

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 import torch
 
-from nerffeat_lite.bounds import Bounds
 from nerffeat_lite.checkpoints import (
     FORMAT,
     CheckpointError,
@@ -13,6 +12,7 @@ from nerffeat_lite.checkpoints import (
     rebuilding,
     save_checkpoint,
 )
+from nerffeat_lite.geometry.bounds import Bounds
 
 
 def payload():

@@ -24,9 +24,9 @@ from nerffeat_lite import cli
 from nerffeat_lite.bop import HEADER, BopDataset, PoseEstimate, read_results_csv, write_results_csv
 from nerffeat_lite.checkpoints import load_checkpoint, save_checkpoint
 from nerffeat_lite.config import preset
-from nerffeat_lite.inference import PoseEstimator
-from nerffeat_lite.stage1 import Stage1Config
-from nerffeat_lite.stage2 import Stage2Config
+from nerffeat_lite.inference.estimator import PoseEstimator
+from nerffeat_lite.stage1.train import Stage1Config
+from nerffeat_lite.stage2.train import Stage2Config
 
 # lr_grid=0.3: in so few steps the default rate leaves some views without a surface pixel.
 TINY = dataclasses.replace(

@@ -4,7 +4,7 @@ import pytest
 
 import nerffeat_lite.config as config_module
 from nerffeat_lite.config import PROFILE_ENV, RenderConfig, from_environment, preset
-from nerffeat_lite.stage2 import Stage2Config
+from nerffeat_lite.stage2.train import Stage2Config
 
 
 def test_presets_differ_only_in_counts_and_share_the_dataset():

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import pytest
 import torch
 
-from nerffeat_lite.sampling import RaySamples, ray_box_intersection, stratified_samples
+from nerffeat_lite.rendering.sampling import RaySamples, ray_box_intersection, stratified_samples
 
 CUBE = (-torch.ones(3), torch.ones(3))
 

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from nerffeat_lite.fields import GridField, NerfMLPField, SoftSphere
-from nerffeat_lite.volume_rendering import render_rays
+from nerffeat_lite.rendering.volume import render_rays
 
 STEPS = 200
 

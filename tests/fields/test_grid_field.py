@@ -6,7 +6,7 @@ import torch
 import torch.nn.functional as F
 
 from nerffeat_lite.fields import GridField, cube_lattice
-from nerffeat_lite.volume_rendering import render_rays
+from nerffeat_lite.rendering.volume import render_rays
 
 
 def random_field(resolution=6, channels=3, seed=0, scale=2.0):

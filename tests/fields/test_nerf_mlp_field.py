@@ -3,7 +3,7 @@ import torch
 import torch.nn.functional as F
 
 from nerffeat_lite.fields import HarmonicEncoding, NerfMLPField, cube_lattice
-from nerffeat_lite.volume_rendering import render_rays
+from nerffeat_lite.rendering.volume import render_rays
 
 SMALL = {"n_harmonics": 6, "width": 32}
 

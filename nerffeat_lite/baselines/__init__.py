@@ -1,0 +1,1 @@
+"""Baselines the paper compares with: per-pixel coordinate regression and one-stage training."""

@@ -1,0 +1,1 @@
+"""Geometry: pinhole cameras, square crops, weak-label poses, the bounding volume, meshes."""

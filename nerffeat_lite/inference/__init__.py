@@ -1,0 +1,1 @@
+"""Inference: CNN features -> matches to the feature cloud -> PnP-RANSAC -> object pose."""
