@@ -1,8 +1,9 @@
 """On-disk cache for datasets and trained artifacts, keyed by configuration and code version.
 
-A key hashes the configuration (as JSON) together with a hash of the source files of the code
-that produces the artifact (the module that makes it and every module it imports), so a changed
-setting or changed code never reuses a stale result, while an edit elsewhere keeps it.
+A key hashes the configuration (as JSON) together with a hash of the code that produces the
+artifact (the module that makes it and every module it imports), so a changed setting or changed
+code never reuses a stale result, while an edit elsewhere keeps it. The code is hashed as its
+syntax tree without docstrings, so editing documentation or comments keeps every cached result.
 The cache root is ``$NERFFEAT_CACHE`` or ``~/.cache/nerffeat_lite``.
 """
 
@@ -22,6 +23,7 @@ from data_synth import SynthConfig, generate_dataset
 __all__ = [
     "cache_key",
     "cache_root",
+    "code_fingerprint",
     "code_version",
     "dataset_fingerprint",
     "source_files",
@@ -119,10 +121,33 @@ def source_files(*modules: str) -> list[tuple[str, Path]]:
     return sorted(found.items())
 
 
+def _without_docstrings(tree: ast.Module) -> ast.Module:
+    """``tree`` with the docstring of the module and of every class and function removed."""
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
+            first = node.body[0] if node.body else None
+            value = first.value if isinstance(first, ast.Expr) else None
+            if isinstance(value, ast.Constant) and isinstance(value.value, str):
+                node.body = node.body[1:] or [ast.Pass()]
+    return tree
+
+
+@functools.lru_cache(maxsize=256)
+def code_fingerprint(source: bytes, filename: str = "<source>") -> str:
+    """A hash of a Python source's syntax tree without docstrings, comments or layout.
+
+    Two sources that differ only in docstrings, comments, blank lines or formatting get the same
+    fingerprint; any change to what the code does changes it.
+    """
+    tree = _without_docstrings(ast.parse(source, filename=filename))
+    return hashlib.sha256(ast.dump(tree, include_attributes=False).encode()).hexdigest()
+
+
 def code_version(*modules: str) -> str:
-    """A short hash of the source of ``modules`` and of everything they import (`source_files`),
-    except the `PRESET_FILES`: editing a module that an artifact's code does not import (say,
-    inference when the artifact is a stage-1 model) keeps the cached artifact."""
+    """A short hash of the code of ``modules`` and of everything they import (`source_files`),
+    each file by its `code_fingerprint`, except the `PRESET_FILES`: editing a module that an
+    artifact's code does not import (say, inference when the artifact is a stage-1 model), or
+    only the documentation of one it does import, keeps the cached artifact."""
     digest = hashlib.sha256()
     for name, path in source_files(*modules):
         top = name.partition(".")[0]
@@ -130,7 +155,7 @@ def code_version(*modules: str) -> str:
         if (top, relative) in PRESET_FILES:
             continue
         digest.update(f"{top}/{relative}".encode())
-        digest.update(path.read_bytes())
+        digest.update(code_fingerprint(path.read_bytes(), str(path)).encode())
     return digest.hexdigest()[:12]
 
 

@@ -4,7 +4,7 @@ import pytest
 
 from data_synth import SynthConfig
 from nerffeat_lite import cache
-from nerffeat_lite.cache import cache_key, code_version, source_files
+from nerffeat_lite.cache import cache_key, code_fingerprint, code_version, source_files
 
 
 def test_changed_configuration_changes_the_key():
@@ -77,5 +77,44 @@ def test_code_version_follows_imported_code_but_not_the_preset_file(fake_package
     assert code_version("nerffeat_lite.stage") == before  # not imported by stage
     (fake_package / "config.py").write_text("GATE = 0.6\n")
     assert code_version("nerffeat_lite.stage") == before  # presets and gates: values are hashed
-    (fake_package / "sub" / "deep.py").write_text("from ..config import GATE  # edited\n")
+    (fake_package / "sub" / "deep.py").write_text("from ..config import GATE\nLIMIT = GATE\n")
     assert code_version("nerffeat_lite.stage") != before
+
+
+def test_documentation_edits_keep_the_code_version(fake_package):
+    (fake_package / "stage.py").write_text(
+        "import math\nfrom nerffeat_lite.sub import helper\n\n\nclass Steps:\n"
+        "    def count(self):\n        return 10\n"
+    )
+    before = code_version("nerffeat_lite.stage")
+    (fake_package / "stage.py").write_text(
+        '"""The stage."""\n\nimport math  # for later\n\n'
+        "from nerffeat_lite.sub import helper\n\n\nclass Steps:\n"
+        '    """How many steps."""\n\n    def count(self):\n'
+        '        """Ten, as measured."""\n        # a comment\n        return 10\n'
+    )
+    assert code_version("nerffeat_lite.stage") == before
+    (fake_package / "sub" / "helper.py").write_text(
+        'def f():\n    """Returns g."""\n    from .deep import g\n\n    return g  # g\n'
+    )
+    assert code_version("nerffeat_lite.stage") == before
+
+
+def test_code_edits_change_the_code_version(fake_package):
+    before = code_version("nerffeat_lite.stage")
+    (fake_package / "stage.py").write_text(
+        "import math\nfrom nerffeat_lite.sub import helper\nSTEPS = 11\n"
+    )
+    after_value = code_version("nerffeat_lite.stage")
+    assert after_value != before
+    (fake_package / "sub" / "helper.py").write_text(
+        "def f():\n    from .deep import g\n    return g, 1\n"
+    )
+    assert code_version("nerffeat_lite.stage") != after_value
+
+
+def test_a_string_that_is_not_a_docstring_is_code():
+    plain = code_fingerprint(b"def f():\n    x = 1\n    'note'\n    return x\n")
+    edited = code_fingerprint(b"def f():\n    x = 1\n    'other'\n    return x\n")
+    assert plain != edited
+    assert code_fingerprint(b"def f():\n    'doc'\n") == code_fingerprint(b"def f():\n    pass\n")
