@@ -32,7 +32,7 @@ from nerffeat_lite.experiments.report import OUTPUT_ENV
 
 __all__ = ["execute_notebook", "main", "series_notebooks"]
 
-NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
+NOTEBOOK_DIR = Path(__file__).resolve().parents[2] / "notebooks"
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
