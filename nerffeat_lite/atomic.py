@@ -9,7 +9,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO
 
-__all__ = ["atomic_write"]
+from nerffeat_lite.errors import FileProblem
+
+__all__ = ["atomic_write", "check_writable_folder"]
 
 
 @contextmanager
@@ -51,3 +53,12 @@ def atomic_write(path: str | os.PathLike[str], binary: bool = False) -> Iterator
             os.fsync(folder)
         finally:
             os.close(folder)
+
+
+def check_writable_folder(path: str | os.PathLike[str]) -> None:
+    """Raise `FileProblem` unless ``path`` is a folder files may be created in."""
+    path = Path(path)
+    if not path.is_dir():
+        raise FileProblem(path, "missing folder" if not path.exists() else "not a folder")
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise FileProblem(path, "folder is not writable")

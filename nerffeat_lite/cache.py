@@ -43,6 +43,10 @@ def cache_root() -> Path:
 TRACKED_PACKAGES = ("nerffeat_lite", "data_synth")
 """Packages whose source is followed through imports by `source_files`."""
 
+FACADES = frozenset({"nerffeat_lite"})
+"""Packages whose ``__init__`` only re-exports the public API: hashed, but their imports are not
+followed, so an artifact made deep in the package does not depend on the whole pipeline."""
+
 PRESET_FILES = {("nerffeat_lite", "config.py")}
 """Files left out of `code_version`: they hold only presets and gates, and every setting that
 changes a result is hashed as a value by the cache keys (the stage configurations, the data), so
@@ -117,7 +121,8 @@ def source_files(*modules: str) -> list[tuple[str, Path]]:
         if name in found or path is None:
             continue
         found[name] = path
-        pending.extend(_imported_names(path, name) - found.keys())
+        if name not in FACADES:
+            pending.extend(_imported_names(path, name) - found.keys())
     return sorted(found.items())
 
 

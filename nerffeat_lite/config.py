@@ -12,7 +12,7 @@ import os
 from dataclasses import dataclass, field
 
 from data_synth import SynthConfig
-from nerffeat_lite.inference.estimator import InferenceConfig
+from nerffeat_lite.inference.config import InferenceConfig
 from nerffeat_lite.stage1.train import Stage1Config
 from nerffeat_lite.stage2.train import Stage2Config
 from nerffeat_lite.stage2.unet import native_bfloat16

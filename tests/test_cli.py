@@ -24,7 +24,9 @@ from nerffeat_lite import cli
 from nerffeat_lite.bop import HEADER, BopDataset, PoseEstimate, read_results_csv, write_results_csv
 from nerffeat_lite.checkpoints import load_checkpoint, save_checkpoint
 from nerffeat_lite.config import preset
+from nerffeat_lite.errors import FileProblem
 from nerffeat_lite.inference.estimator import PoseEstimator
+from nerffeat_lite.run_folder import RUN_FILES, RUN_FORMAT, check_run_target, read_run_json
 from nerffeat_lite.stage1.train import Stage1Config
 from nerffeat_lite.stage2.train import Stage2Config
 
@@ -144,15 +146,15 @@ def _fails(capsys, argv: list, fragment: str) -> str:
 
 def test_fit_writes_a_run_from_the_train_split_alone(fitted, train_only):
     assert sorted(p.name for p in train_only.iterdir()) == ["train"]  # no models/, no test/
-    assert sorted(p.name for p in fitted.run.iterdir()) == sorted(cli.RUN_FILES)
-    info = cli.read_run(fitted.run)
+    assert sorted(p.name for p in fitted.run.iterdir()) == sorted(RUN_FILES)
+    info = read_run_json(fitted.run)
     assert info["obj_id"] == 1 and info["seed"] == 3 and info["profile"] == "quick"
     assert info["stage2_crop_size"] == 24 and info["train_views"] == 10
     assert info["dataset"] == str(train_only.resolve())
     assert "created" in info and info["seconds"]["total"] > 0
     summary = " ".join(fitted.out.split())
     assert summary.startswith("Fitted obj_id 1 of") and "stage 1" in summary
-    for name in cli.RUN_FILES:
+    for name in RUN_FILES:
         assert str(fitted.run / name) in summary
     assert "stage 1" in fitted.err and "stage 2" in fitted.err  # progress bars on stderr
     assert "it/s" not in fitted.out
@@ -162,10 +164,10 @@ def test_fit_accepts_an_earlier_run_as_out(fitted, tmp_path):
     earlier = tmp_path / "run"
     shutil.copytree(fitted.run, earlier)
     (earlier / ".stage2.pt.0123456789abcdef0123456789abcdef.tmp").write_bytes(b"")
-    cli._check_run_target(earlier)  # no error: the run (and a killed save's leftover) is replaced
-    cli._check_run_target(tmp_path / "new" / "run")
+    check_run_target(earlier)  # no error: the run (and a killed save's leftover) is replaced
+    check_run_target(tmp_path / "new" / "run")
     (tmp_path / "empty").mkdir()
-    cli._check_run_target(tmp_path / "empty")
+    check_run_target(tmp_path / "empty")
 
 
 @pytest.mark.parametrize(
@@ -248,7 +250,7 @@ PREDICT_CASES = {
     "corrupted stage2.pt": "cannot read checkpoint",
     "stage1.pt of another version": "does not fit this version's models",
     "malformed run.json": "malformed JSON",
-    "unknown profile in run.json": "profile must be one of",
+    "bad inference settings in run.json": "inference.matching: unknown field 'colour'",
     "obj_id mismatch": "trained for obj_id 1, not 2",
     "scenes letters": "argument --scenes: must be comma-separated scene ids",
     "scenes empty item": "argument --scenes",
@@ -288,10 +290,11 @@ def test_predict_bad_input(capsys, fitted, test_only, tmp_path, case, fragment):
     elif case == "malformed run.json":
         run = _copy(fitted.run, tmp_path / "run")
         (run / "run.json").write_text("{")
-    elif case == "unknown profile in run.json":
+    elif case == "bad inference settings in run.json":
         run = _copy(fitted.run, tmp_path / "run")
         info = json.loads((run / "run.json").read_text())
-        (run / "run.json").write_text(json.dumps({**info, "profile": "huge"}))
+        info["inference"]["matching"]["colour"] = 1
+        (run / "run.json").write_text(json.dumps(info))
     elif case == "obj_id mismatch":
         extra = ["--obj-id", "2"]
     elif case.startswith("scenes"):
@@ -419,10 +422,10 @@ def test_usage_errors_and_help(capsys):
 def test_run_json_is_what_makes_a_run(fitted, tmp_path):
     run = _copy(fitted.run, tmp_path / "run")
     info = json.loads((run / "run.json").read_text())
-    assert info["format"] == cli.RUN_FORMAT
+    assert info["format"] == RUN_FORMAT
     (run / "run.json").unlink()
-    with pytest.raises(cli.FileProblem, match="not a run folder"):
-        cli.read_run(run)
+    with pytest.raises(FileProblem, match="not a run folder"):
+        read_run_json(run)
 
 
 def test_python_dash_m_exits_with_the_code_of_main(capsys, monkeypatch, tmp_path):

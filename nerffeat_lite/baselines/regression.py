@@ -26,7 +26,9 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from nerffeat_lite.inference.estimator import InferenceConfig, PoseEstimator, object_points
+from nerffeat_lite.inference.cloud_frame import object_points
+from nerffeat_lite.inference.config import InferenceConfig
+from nerffeat_lite.inference.estimator import PoseEstimator
 from nerffeat_lite.stage1.train import Stage1Model
 from nerffeat_lite.stage2.mask_loss import mask_loss
 from nerffeat_lite.stage2.prefetch import batch_stream

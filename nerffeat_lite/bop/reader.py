@@ -446,9 +446,8 @@ def validate(frames: Sequence[BopFrame], require: Sequence[str] | None = None) -
     """Decode every required image of ``frames`` up front and check that sizes agree.
 
     Each distinct image is decoded once (in parallel threads; OpenCV releases the GIL), then its
-    masks. Decoding is the whole cost: about 2-12 ms per 640x480 PNG on one core depending on how
-    well it compresses, so a thousand frames take seconds (up to half a minute for noisy
-    photographs on two busy cores).
+    masks. Decoding is the whole cost, a few milliseconds per 640x480 PNG, so a thousand frames
+    take seconds.
 
     Args:
         frames: Frames from :meth:`BopDataset.frames`.

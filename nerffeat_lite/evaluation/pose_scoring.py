@@ -26,7 +26,7 @@ from nerffeat_lite.bop import (
     load_rgb,
 )
 from nerffeat_lite.evaluation.metrics import PoseErrors, pose_errors, summarise, symmetry_transforms
-from nerffeat_lite.inference.estimator import PosePrediction
+from nerffeat_lite.inference.prediction import PosePrediction
 
 __all__ = ["CLEAN_VISIBILITY", "PoseEvaluation", "evaluate_depth_correction", "evaluate_poses"]
 

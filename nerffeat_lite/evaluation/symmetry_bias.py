@@ -27,7 +27,7 @@ from nerffeat_lite.evaluation.metrics import symmetry_transforms
 from nerffeat_lite.evaluation.pose_scoring import PoseEvaluation
 from nerffeat_lite.geometry.cameras import camera_rays
 from nerffeat_lite.geometry.crops import crop_image
-from nerffeat_lite.inference.estimator import PosePrediction
+from nerffeat_lite.inference.prediction import PosePrediction
 
 __all__ = [
     "SymmetryConsistency",

@@ -41,13 +41,12 @@ from nerffeat_lite.config import SeriesConfig
 from nerffeat_lite.evaluation.pose_scoring import evaluate_depth_correction, evaluate_poses
 from nerffeat_lite.evaluation.symmetry_bias import evaluation_consistency
 from nerffeat_lite.experiments.mask_errors import MASK_ERRORS, degrade_mask
-from nerffeat_lite.inference.estimator import InferenceConfig, PoseEstimator
+from nerffeat_lite.inference.config import InferenceConfig
+from nerffeat_lite.pipeline import fit, fit_views, run_from_model
 from nerffeat_lite.stage1.artifacts import stage1_model
 from nerffeat_lite.stage1.train import fit_stage1
 from nerffeat_lite.stage2.artifacts import stage2_model
-from nerffeat_lite.stage2.evaluate import feature_cloud
 from nerffeat_lite.stage2.surface import surface_maps
-from nerffeat_lite.stage2.train import fit_stage2
 from nerffeat_lite.views import PosedViews, load_views
 
 __all__ = ["METHODS", "AblationRow", "evenly_spaced", "run_row", "run_rows"]
@@ -81,11 +80,11 @@ class AblationRow:
         stages: 2 (geometry first, then features with it frozen: the pipeline) or 1 (all
             trained together from scratch, `nerffeat_lite.baselines.one_stage`).
         candidates: inference only, cloud points paired with each pixel
-            (`nerffeat_lite.inference.estimator.InferenceConfig.candidates`; 1: the paper's naive
+            (`nerffeat_lite.inference.config.MatchingConfig.candidates`; 1: the paper's naive
             PnP).
         pnp_iterations: inference only, most RANSAC iterations; None keeps the profile's.
         cloud_symmetry: inference only, whether a symmetry found in the feature cloud is used
-            (`nerffeat_lite.inference.estimator.InferenceConfig.symmetry`; False: the paper's
+            (`nerffeat_lite.inference.config.SymmetryConfig.search`; False: the paper's
             pipeline).
     """
 
@@ -173,8 +172,11 @@ class AblationRow:
         pnp = config.pnp
         if self.pnp_iterations is not None:
             pnp = dataclasses.replace(pnp, iterations=self.pnp_iterations)
-        symmetry = config.symmetry if self.cloud_symmetry else None
-        return dataclasses.replace(config, candidates=self.candidates, pnp=pnp, symmetry=symmetry)
+        symmetry = config.symmetry
+        if not self.cloud_symmetry:
+            symmetry = dataclasses.replace(symmetry, search=None)
+        matching = dataclasses.replace(config.matching, candidates=self.candidates)
+        return dataclasses.replace(config, matching=matching, pnp=pnp, symmetry=symmetry)
 
 
 def evenly_spaced(total: int, count: int) -> list[int]:
@@ -232,46 +234,51 @@ def _train(row: AblationRow, config: SeriesConfig, root: Path, obj_id: int, prog
         stage2_config = dataclasses.replace(stage2_config, batch_images=row.batch_images)
     if row.steps is not None:
         stage2_config = dataclasses.replace(stage2_config, steps=row.steps)
-    views = _training_views(root, obj_id, row, stage2_config.crop_size, False, seed)
-    surfaces = None
+    settings = dataclasses.replace(config, stage2=stage2_config)
+    inference = row.inference(config.inference)
     if row.stages == 1:
+        views = _training_views(root, obj_id, row, stage2_config.crop_size, False, seed)
         stage1_views = _training_views(root, obj_id, row, config.stage1.crop_size, True, seed)
         model = fit_one_stage(
             stage1_views, views, config.stage1, stage2_config, seed=seed, progress=progress
         )
+        run = run_from_model(model, views, settings, obj_id)
         # One joint run: its time is counted once, as stage 2's.
         seconds = {"stage1": 0.0, "stage2": model.history[-1]["seconds"]}
     elif dataclasses.replace(row, steps=None).is_pipeline:  # the pipeline, maybe longer
-        model, _ = stage2_model(root, obj_id, config.stage1, stage2_config, seed, progress)
+        run = fit(root, obj_id, config=settings, seed=seed, progress=progress, cache=True)
         seconds = {
-            "stage1": model.stage1.history[-1]["seconds"],
-            "stage2": model.history[-1]["seconds"],
+            "stage1": run.model.stage1.history[-1]["seconds"],
+            "stage2": run.model.history[-1]["seconds"],
         }
     else:
+        views = _training_views(root, obj_id, row, stage2_config.crop_size, False, seed)
         stage1 = _stage1(row, config, root, obj_id, progress)
-        surfaces = surface_maps(stage1, views, stage2_config.surface_samples)
         if row.method == "regression":
+            surfaces = surface_maps(stage1, views, stage2_config.surface_samples)
             model = fit_regression(
                 stage1, views, stage2_config, seed=seed, progress=progress, surfaces=surfaces
             )
-        else:
-            initial = _source_cnn(row, config, root, progress)
-            model = fit_stage2(
-                stage1,
-                views,
-                stage2_config,
-                seed=seed,
-                progress=progress,
-                surfaces=surfaces,
-                initial_cnn=initial,
-            )
-        seconds = {"stage1": stage1.history[-1]["seconds"], "stage2": model.history[-1]["seconds"]}
-        if row.method == "regression":
-            return RegressionEstimator(model, row.inference(config.inference)), seconds
-    if surfaces is None:
-        surfaces = surface_maps(model.stage1, views, stage2_config.surface_samples)
-    cloud = feature_cloud(model, surfaces, config.inference.cloud_spacing)
-    return PoseEstimator(model, cloud, row.inference(config.inference)), seconds
+            seconds = {
+                "stage1": stage1.history[-1]["seconds"],
+                "stage2": model.history[-1]["seconds"],
+            }
+            return RegressionEstimator(model, inference), seconds
+        run = fit_views(
+            views,
+            views,
+            settings,
+            obj_id,
+            seed=seed,
+            progress=progress,
+            stage1=stage1,
+            initial_cnn=_source_cnn(row, config, root, progress),
+        )
+        seconds = {
+            "stage1": stage1.history[-1]["seconds"],
+            "stage2": run.model.history[-1]["seconds"],
+        }
+    return dataclasses.replace(run, inference=inference).estimator, seconds
 
 
 def _source_cnn(row: AblationRow, config: SeriesConfig, root: Path, progress: bool):

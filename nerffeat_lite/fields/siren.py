@@ -6,10 +6,8 @@ sqrt(6/n)/omega0)`` for ``n`` inputs — activations stay well distributed throu
 first layer alone acts as a random Fourier encoding of the input with frequencies up to ``omega0``,
 so no positional encoding is needed. The output layer is linear, ``W ~ U(-sqrt(6/n), sqrt(6/n))``:
 no sine follows it, so it is not divided by ``omega0`` as SIREN's reference code does, and each
-output channel starts with a mean square of about 1 (sine activations have one of about 1/2). That
-is the scale stage 2 trains the features to (feature norm 3.8 after 1000 steps on the gadget, from
-0.33 with the divided initialisation); starting there, held-out correspondence accuracy after 1000
-steps was 0.57 against 0.54 (and ahead at every quarter of the run, `benchmarks/stage2.py`).
+output channel starts with a mean square of about 1 (sine activations have one of about 1/2),
+near the scale that stage 2 trains the features to (see docs/decisions.md).
 
 As the paper (and SurfEmb), the field takes the point itself (here in the normalised frame,
 ``[-1, 1]^3``), not its view direction: features are view-independent.

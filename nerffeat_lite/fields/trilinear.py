@@ -1,10 +1,9 @@
 """Trilinear interpolation of a voxel grid as a weighted sum of 8 rows of a table: fast on a CPU.
 
-``torch.nn.functional.grid_sample`` in 3D runs on one CPU thread, and its backward pass was the
-largest item of a one-stage training step here (41 % of it with the forward). The same blend is a
-bag of eight lattice rows per point with the trilinear weights:
-``embedding_bag(mode="sum", per_sample_weights=w)`` (a threaded gather) forward, ``index_add_``
-backward (`benchmarks/trilinear.py` measures both ways, alone and inside stage 1).
+``torch.nn.functional.grid_sample`` in 3D runs on one CPU thread, and its backward pass is a
+large share of a training step (see docs/decisions.md). The same blend is a bag of eight lattice
+rows per point with the trilinear weights: ``embedding_bag(mode="sum", per_sample_weights=w)``
+(a threaded gather) forward, ``index_add_`` backward.
 
 The lattice is ``grid_sample``'s (``align_corners=True``, zero padding): lattice point ``i`` of an
 axis sits at ``-1 + 2 i / (R - 1)``, and corners outside the lattice contribute 0, so the result

@@ -102,10 +102,8 @@ def crop_mask(mask: np.ndarray, crop: SquareCrop) -> np.ndarray:
 
     A crop usually enlarges the object (a 40 px object fills most of a 64 px crop), and
     nearest-neighbour sampling then turns the mask's edge into steps of the source pixels;
-    the blend's 0.5 level follows the edge between them. Against the object's true silhouette
-    (the mesh rendered at the crop camera), on the 20 clean 160 x 120 test views per object
-    of the earlier 30-view test split, cropped to 64 px: IoU gadget 0.976 vs 0.969 nearest,
-    brick 0.980 vs 0.976, ring 0.977 vs 0.972.
+    the blend's 0.5 level follows the edge between them, closer to the object's true silhouette
+    (see docs/decisions.md).
 
     Args:
         mask: ``(H, W)`` bool (or 0/1) mask.

@@ -55,15 +55,8 @@ class SymmetrySearch:
         step_deg: angle step of the scored rotations, degrees (divides 360).
         reach_spacings: ``reach`` in median nearest-neighbour distances of the cloud.
         agree: least feature cosine for a moved point to count as landing on itself.
-        accept: least chance-corrected score of a symmetric rotation. On the series' trained
-            clouds (`benchmarks/cloud_symmetry.py`, 2026-12-18 models) the chance levels are
-            0.000 (gadget), 0.006 (brick) and 0.060 (ring); away from the identity's
-            neighbours the gadget scores at most 0.06, the brick 0.81 at its 180-degree turn,
-            the ring 0.91 or more at every angle. The one-stage gadget of the quick profile
-            (notebook 06), whose features are poor, scored 0.21-0.29 at every angle from 60 to
-            300 degrees before the correction, which accepted spurious turns (and cost 0.3 s of
-            RANSAC per image); its chance level is 0.17, and corrected its scores there are
-            0.05-0.14.
+        accept: least chance-corrected score of a symmetric rotation; it lies below the trained
+            objects' true turns and above their other angles (see docs/decisions.md).
         chance_pairs: random partners per searched point for the chance level.
         orbit: rotations sampled for a continuous symmetry (the identity included).
         max_points: most cloud points searched (the twins' cost grows with their square).

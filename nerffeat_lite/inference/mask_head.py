@@ -15,7 +15,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["head_mask", "largest_component"]
+from nerffeat_lite.geometry.crops import SquareCrop
+
+__all__ = ["head_mask", "largest_component", "uncrop_mask"]
 
 
 def largest_component(mask: np.ndarray) -> np.ndarray:
@@ -34,3 +36,13 @@ def largest_component(mask: np.ndarray) -> np.ndarray:
 def head_mask(logits: np.ndarray) -> np.ndarray:
     """``(H, W)`` bool: the largest component of ``logits > 0`` for ``(H, W)`` mask logits."""
     return largest_component(np.asarray(logits) > 0)
+
+
+def uncrop_mask(mask_in_crop: np.ndarray, crop: SquareCrop, shape: tuple[int, int]) -> np.ndarray:
+    """A ``(size, size)`` crop mask resampled back onto the ``(H, W)`` source image (nearest)."""
+    return cv2.warpAffine(
+        mask_in_crop.astype(np.uint8),
+        crop.matrix[:2],
+        (shape[1], shape[0]),
+        flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+    ).astype(bool)

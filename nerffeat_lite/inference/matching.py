@@ -2,8 +2,8 @@
 
 The similarity matrix of a crop's pixels against the feature cloud is large (400 pixels x 13,000
 points is 21 MB of float32), and written whole it leaves the CPU's caches before the argmax reads
-it back. `best_matches` computes it in blocks of rows that stay in cache: the same matches in a
-third of the time on 2 AMD EPYC cores (`benchmarks/matching.py`).
+it back. `best_matches` computes it in blocks of rows that stay in cache: the same matches,
+faster (see docs/decisions.md).
 """
 
 from __future__ import annotations

@@ -58,68 +58,30 @@ _MIN_POINTS = 4  # the fewest matches any of the solvers accept
 class PnPConfig:
     """How `solve_pnp` runs RANSAC.
 
-    Defaults, measured with ``benchmarks/pnp.py`` (2000 matches, 160x120 camera with f = 300 px,
-    40/70/85 % outliers, Gaussian noise on inliers, 4-10 trials per cell, one thread, on a 2-core
-    machine with a background job):
-
-    - ``method="usac_magsac"``: at 500 or 1000 iterations it succeeded (rotation < 1 deg,
-      translation < 1 % of the distance) in all 4 trials of every cell, 1-8 px, up to 85 %
-      outliers, in 10-37 ms. Classic EPnP/ITERATIVE took 150-185 ms at 1000 iterations (about
-      10x), needed all 1000 at 70 % outliers (3 of 4 trials at 500, at most 1 at 100) and
-      succeeded in 1 of 4 at 85 %; P3P samples managed 85 % in 3-4 of 4 at 1000 (about 110 ms).
-    - ``iterations=1000``: USAC at 100 iterations failed 2-3 of 4 trials at 85 % outliers with
-      thresholds up to 4 px, and at 500 it missed 1 of 10 with 2 px; USAC stops once
-      ``confidence`` is reached, so 1000 cost little more time than 500.
-    - ``reprojection_error_px=3``: 1 px drops 13 % of the true inliers at 0.5 px noise (60 % at
-      1 px noise) and raises the errors (0.17 vs 0.11 deg at 70 % outliers); 8 px lets outliers
-      in (precision 0.95 at 85 %, 0.36 vs 0.13 deg); 2 px is best at 0.5 px noise but loses 14 %
-      of the inliers at 1 px noise, where 3 px is best (0.19 vs 0.32 deg at 70 % outliers);
-      at 0.5 px noise 3 px stays within 0.01 deg of the best. Real matches are noisier than
-      0.5 px, so the threshold leans loose.
-    - ``refine=True``: a least-squares polish on the inliers.
-    - ``refine_error="object_space"``: the polish is SQPnP's global minimum of the object-space
-      error (each 3D point's distance to its pixel's line of sight) rather than
-      Levenberg-Marquardt on the reprojection error. Matched pixels are exact and the matched 3D
-      points carry the noise, and least squares on the reprojection error with noisy 3D points
-      shrinks the object's apparent size and places it too far (the attenuation of regression
-      with noisy regressors, about sigma^2 / s^2 for noise sigma over a spread s); the
-      object-space error has the noise on its measured side (`tests/test_pnp.py` measures both
-      on noisy 3D points). On the gadget's real matches (the stage-2 model of 2026-12-17, 40
-      clean / 20 occluded test views, mask head's masks, without re-matching): ADD 0.75 / 0.45
-      with the reprojection polish, 0.93 / 0.60 with the object-space one; the clean views'
-      median depth error +3.9 -> +0.6 mm. With re-matching, see
-      `nerffeat_lite.inference.estimator.InferenceConfig` and notebook 04's side-by-side table.
-    - ``local_optimisation=False``: at 400 matches (``--matches 400 --iterations 1000
-      --thresholds 3 --local-optimisation on off``, 10 trials) both succeeded in every trial at
-      0.5 px noise up to 85 % outliers, without it in 4-7 ms instead of 16-21 ms at 40-70 %;
-      at 2 px noise their errors were alike (translation 1.6 vs 1.1 % at 40 % outliers, 1.2 vs
-      1.4 % at 85 %). On the gadget's real matches (notebook 04's model, 40 test images) ADD was
-      the same with and without it (0.60 of all images), PnP 6.5-8 vs 34-39 ms (two trainings
-      in the background).
+    The polish minimises the object-space error by default because the matched 3D points, not the
+    pixels, carry the noise (see docs/decisions.md for how the defaults were measured).
 
     Args:
-        method: ``"usac_magsac"`` (OpenCV USAC with MAGSAC++ scoring) or a classic RANSAC with
-            minimal solver ``"epnp"``, ``"p3p"`` or ``"iterative"`` (EPnP samples, final
-            Levenberg-Marquardt fit on the inliers).
-        iterations: most RANSAC iterations (both kinds stop earlier once ``confidence`` is
-            reached).
-        reprojection_error_px: inlier threshold on the reprojection distance, in pixels (for
-            MAGSAC++ an upper bound on the noise scale rather than a hard cut).
-        confidence: probability of drawing at least one all-inlier sample, in ``(0, 1)``.
-        refine: polish the pose on the inliers (``refine_error`` says how).
-        refine_error: ``"object_space"``: `object_space_pose` on the inliers (SQPnP; the
-            polished pose can have a larger reprojection error than RANSAC's);
-            ``"reprojection"``: ``cv2.solvePnPRefineLM`` from RANSAC's pose (least squares on the
-            reprojection error, which it never raises).
+        method: ``"usac_magsac"`` (default; OpenCV USAC with MAGSAC++ scoring) or a classic
+            RANSAC with minimal solver ``"epnp"``, ``"p3p"`` or ``"iterative"`` (EPnP samples,
+            final Levenberg-Marquardt fit on the inliers).
+        iterations: most RANSAC iterations, default 1000 (both kinds stop earlier once
+            ``confidence`` is reached).
+        reprojection_error_px: inlier threshold on the reprojection distance, in pixels, default
+            3 (for MAGSAC++ an upper bound on the noise scale rather than a hard cut).
+        confidence: probability of drawing at least one all-inlier sample, in ``(0, 1)``,
+            default 0.999.
+        refine: polish the pose on the inliers (``refine_error`` says how), default True.
+        refine_error: ``"object_space"`` (default): `object_space_pose` on the inliers (SQPnP;
+            the polished pose can have a larger reprojection error than RANSAC's);
+            ``"reprojection"``: ``cv2.solvePnPRefineLM`` from RANSAC's pose.
         local_optimisation: for ``"usac_magsac"``, run MAGSAC++'s sigma-consensus local
-            optimisation on each new best model (OpenCV's ``LOCAL_OPTIM_SIGMA``); without it the
-            best minimal-sample pose goes straight to ``refine``.
-        min_inliers: fewest inliers for a success, at least 4.
-        seed: seed of USAC's draws (``UsacParams.randomGeneratorState``): the same matches and
-            seed give the same pose, other seeds the other hypotheses that
-            `nerffeat_lite.inference.estimator.InferenceConfig.hypotheses` compares. The classic
-            methods
-            draw from OpenCV's global RNG instead (``cv2.setRNGSeed``), so they take only 0.
+            optimisation (``LOCAL_OPTIM_SIGMA``) on each new best model; default False.
+        min_inliers: fewest inliers for a success, at least 4, default 6.
+        seed: seed of USAC's draws (``UsacParams.randomGeneratorState``), default 0; other seeds
+            give the hypotheses that
+            `nerffeat_lite.inference.config.InferenceConfig.hypotheses` compares. The classic
+            methods draw from OpenCV's global RNG (``cv2.setRNGSeed``), so they take only 0.
 
     Raises:
         ValueError: naming the field, for an unknown method or a value out of range.

@@ -1,14 +1,13 @@
 """Distance along the viewing ray from the silhouette: an RGB-only correction of a PnP pose.
 
 PnP on a small object is least sure of the distance: its matches span a few dozen pixels, and a
-depth error of a few per cent moves them by less than their noise (`benchmarks/add_gap.py`: the
-gadget's RGB failures are depth errors). The object's outline constrains the distance better:
-moving the object to ``s`` times its distance along the ray through its origin shrinks its image
-by about ``1 / s`` around that origin's projection (exact for a flat object facing the camera,
-within the object's depth over its distance otherwise). So the NeRF's silhouette is rendered once
-at the PnP pose, scaled by ``1 / s`` for a range of ``s``, and the ``s`` whose silhouette overlaps
-the image's mask best (IoU) scales the translation. No depth sensor and no training are needed;
-it is an addition to the paper, whose RGB results use the PnP pose as is.
+depth error of a few per cent moves them by less than their noise. Moving the object to ``s``
+times its distance along the ray through its origin shrinks its image by about ``1 / s`` around
+that origin's projection (exact for a flat object facing the camera, within the object's depth
+over its distance otherwise). So the NeRF's silhouette is rendered once at the PnP pose, scaled
+by ``1 / s`` for a range of ``s``, and the ``s`` whose silhouette overlaps the image's mask best
+(IoU) scales the translation. No depth sensor and no training are needed; it is an addition to
+the paper, whose RGB results use the PnP pose as is.
 """
 
 from __future__ import annotations

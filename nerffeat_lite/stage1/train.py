@@ -49,10 +49,8 @@ class Stage1Config:
             ``"mlp"`` (the paper's positional-encoding MLPs).
         crop_size: side of the square training crops, pixels.
         steps: optimisation steps; the learning-rate schedule and the upsampling follow them, so
-            a run is reproducible. 900 against 700 (`benchmarks/stage1.py --no-paper --set
-            steps=...`, the two one after the other): held-out PSNR gadget 30.38 vs 30.06 dB,
-            brick 31.45 vs 31.09, ring 28.40 vs 28.09, IoU 0.972 / 0.974 / 0.971 vs 0.972 /
-            0.972 / 0.970, in 44.6 / 43.2 / 40.0 vs 35.1 / 33.9 / 30.8 s.
+            a run is reproducible. The default, 900, gains about 0.3 dB of held-out PSNR over 700
+            for a quarter more time (see docs/decisions.md).
         max_seconds: safety cap on wall time: training stops early past it (the history shows
             how many steps ran). It is generous on purpose: a cap that bites makes results
             depend on machine speed.

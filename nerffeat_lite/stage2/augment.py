@@ -1,58 +1,29 @@
-"""Training-time augmentation for stage 2 (contrastive feature learning) that keeps points aligned.
+"""Training-time augmentation of stage-2 crops that keeps image, mask and tracked pixels aligned.
 
-Stage 2 sees square, segmented crops of one object (black outside the mask), their masks and
-sampled pixels of object points whose 3D correspondences are known. `Augmenter` moves image, mask
-and pixels together, hides parts of the object, pastes clutter behind it and perturbs colours, and
-reports where each input pixel's content ended up and whether it can still be seen.
+`Augmenter` takes square segmented crops (black outside the mask), their masks and pixels of object
+points, and reports where each pixel's content ended up and whether it can still be seen:
 
-Pipeline, per batch:
+1. Geometry (kornia ``AugmentationSequential``): ``RandomAffine`` rotation, scale and translation,
+   then ``RandomErasing`` of a rectangle, refilled with a flat colour or a background (mask 0).
+2. Shift-out occlusion (`shift_out`, the paper's): the band shifted off the canvas is lost.
+3. A background from the bank (`background_bank`), randomly flipped, pasted behind the object.
+4. Photometric, image only: ``ColorJiggle``, ``RandomGaussianBlur``, Gaussian noise of std
+   ``NOISE_STD`` (drawn here: kornia's noise defaults to std 1 without clipping), clamp to [0, 1].
 
-1. Geometry (kornia ``AugmentationSequential`` with ``data_keys=["input", "mask", "keypoints"]``):
-   a random in-plane rotation, scale and translation (``RandomAffine``), then a random rectangle
-   erased (``RandomErasing``, synthetic occlusion). The erased rectangle is refilled with an
-   occluder (a flat random colour or a procedural background), never left black; its mask is 0.
-2. Shift-out occlusion (`shift_out`, the paper's occlusion): the crop is shifted so part of it
-   leaves the canvas and shifted back; the band that left is lost (zero image, zero mask).
-   Coordinates do not move.
-3. Background paste: ``image * mask + background * (1 - mask)`` with a random (randomly flipped)
-   background from the bank (`background_bank`).
-4. Photometric, image only: kornia ``ColorJiggle``, ``RandomGaussianBlur`` and Gaussian noise of
-   std ``NOISE_STD`` (kornia's ``RandomGaussianNoise`` defaults to std 1 and does not clip, both
-   wrong for [0, 1] images, so the noise is drawn here), then a clamp to [0, 1].
-
-Conventions (checked against kornia 0.9.2 here and in ``tests/test_augment.py``):
-
-- Pixel coordinates are ``(u, v) = (column, row)`` with pixel centres at integers: the image spans
-  ``[-0.5, W - 0.5] x [-0.5, H - 0.5]``, as in `nerffeat_lite.geometry.crops`. kornia's geometric
-  augmentations use the same convention: the container's ``transform_matrix`` ``(B, 3, 3)`` maps
-  homogeneous *input* pixels to *output* pixels (``x_out = T @ x_in``), ``RandomAffine``
-  rotates and scales about ``((W - 1) / 2, (H - 1) / 2)``, and its ``warp_affine`` call samples
-  consistently with that under its default ``align_corners=False``: an image that encodes its own
-  pixel coordinates, sampled at ``T @ x``, reads back ``x`` to float rounding. The ``keypoints``
-  output equals ``T`` applied to the homogeneous pixels; kornia neither clips nor drops points
-  that leave the image.
-- The ``mask`` key is resampled with nearest neighbour whatever the image interpolation is; masks
-  go in as float 0/1 and are thresholded at 0.5 on the way out anyway.
-- ``RandomErasing`` inside the container erases the mask in the same rectangle and fills it with
-  0 whatever its ``value``. To find the rectangle, an all-zero marker channel rides along with the
-  image and is erased with ``value=1``. The mask is also cleared there explicitly.
-- A positive kornia ``RandomAffine`` angle turns the displayed image clockwise. It does not
-  matter here: the rotation is symmetric about 0 and the pixels follow the content.
-- ``visible`` reads the final mask at the nearest pixel, ``(floor(v + 0.5), floor(u + 0.5))``.
-
-Randomness: kornia draws from torch's global generator, and so do this module's own draws
-(background choice and flips, occluder fill, shift-out, noise); ``torch.manual_seed(s)`` before
-a call makes the whole call reproducible.
+Conventions (kornia 0.9.2, checked in ``tests/stage2/test_augment.py``): pixels are ``(u, v) =
+(column, row)`` with centres at integers, as in `nerffeat_lite.geometry.crops`; kornia's
+``transform_matrix`` ``(B, 3, 3)`` maps homogeneous input pixels to output pixels and its
+keypoints are neither clipped nor dropped; masks are resampled by nearest neighbour; ``visible``
+reads the final mask at the nearest pixel. kornia and this module draw from torch's global
+generator, so ``torch.manual_seed(s)`` before a call makes it reproducible.
 
 Example:
-    >>> import torch
     >>> aug = Augmenter(AugmentConfig(), background_bank(4, size=32, seed=0))
     >>> images = torch.zeros(2, 3, 32, 32)
     >>> masks = torch.zeros(2, 32, 32, dtype=torch.bool)
     >>> masks[:, 8:24, 8:24] = True
     >>> images[:, :, 8:24, 8:24] = 0.5
-    >>> pixels = torch.full((2, 5, 2), 16.0)
-    >>> out = aug(images, masks, pixels)
+    >>> out = aug(images, masks, torch.full((2, 5, 2), 16.0))
     >>> out.images.shape, out.masks.shape, out.pixels.shape, out.visible.shape
     (torch.Size([2, 3, 32, 32]), torch.Size([2, 32, 32]), torch.Size([2, 5, 2]), torch.Size([2, 5]))
 """
@@ -102,39 +73,27 @@ class AugmentConfig:
     """Ranges and probabilities of the stage-2 augmentations; a probability of 0 disables a step.
 
     Attributes:
-        rotation_degrees: in-plane rotation drawn uniformly from ``[-r, r]``, ``0 <= r <= 180``.
-        scale: ``(low, high)`` isotropic scale range, ``0 < low <= high``.
-        translate: largest translation as a fraction of the side (each axis), in ``[0, 1]``.
-            The defaults, (0.6, 1.3) and 0.3, also show the U-Net the object small and off
-            centre, as in a whole test image, where inference predicts the mask: against (0.8,
-            1.2) and 0.1 the mask head's IoU on whole gadget images rose from 0.50 to 0.65 and
-            ADD from 0.40 to 0.65, while the held-out figures on crops centred on the object
-            fell (correspondence accuracy 0.65 -> 0.58, IoU 0.82 -> 0.74).
-        erase_p: probability of erasing a random rectangle (image and mask) per image.
+        rotation_degrees: in-plane rotation drawn uniformly from ``[-r, r]``, ``0 <= r <= 180``
+            (default 180).
+        scale: ``(low, high)`` isotropic scale range, ``0 < low <= high`` (default (0.6, 1.3)).
+        translate: largest translation as a fraction of the side (each axis), in ``[0, 1]``
+            (default 0.3). With ``scale`` it shows the U-Net the object small and off centre, as
+            in the whole images where inference predicts the mask (see docs/decisions.md).
+        erase_p: probability of erasing a random rectangle (image and mask) per image (0.5).
         erase_scale: ``(low, high)`` area of the rectangle as a fraction of the image,
-            ``0 < low <= high <= 1``.
-        shift_out_p: probability of the shift-out occlusion per image.
-        shift_out_max: largest shift as a fraction of the side, in ``[0, 1]``; the shift's length
-            is uniform in ``[0, shift_out_max]`` and its direction uniform, so short shifts may
-            cut only background.
-        background_p: probability of pasting a background where the augmented mask is 0.
-        jitter_p: probability of kornia ``ColorJiggle``.
+            ``0 < low <= high <= 1`` (default (0.02, 0.15)).
+        shift_out_p: probability of the shift-out occlusion per image (default 0.3).
+        shift_out_max: largest shift as a fraction of the side, in ``[0, 1]`` (default 0.4); the
+            shift's length is uniform in ``[0, shift_out_max]`` and its direction uniform, so
+            short shifts may cut only background.
+        background_p: probability of pasting a background where the augmented mask is 0 (0.9).
+        jitter_p: probability of kornia ``ColorJiggle`` (default 0.8).
         jitter: its ``(brightness, contrast, saturation, hue)`` ranges: factors drawn from
             ``[1 - x, 1 + x]`` for the first three, a hue shift up to the last as a fraction of
-            the colour circle (``0 <= x``, hue ``<= 0.5``). The default, brightness and contrast
-            0.2 only, is the paper's set (brightness, contrast, noise, blur). One 1600-step run
-            each, held-out views (the default's brick figure by `benchmarks/stage2.py --object
-            brick`, 0.382; the others by a scratch run of the same training and metrics, which
-            `benchmarks/stage2.py --set "augment.jitter=(...)"` repeats): the gadget's accuracy /
-            mask IoU and the brick's accuracy up to its symmetries were 0.862 / 0.878 and
-            0.334 with (0.3, 0.3, 0.3, 0.05), 0.869 / 0.874 and 0.406 with (0.1, 0.1, 0.1,
-            0.02), 0.874 / 0.893 and 0.381 with the default, and 0.879 / 0.873 and 0.412
-            without jitter. The synthetic test views are lit as the
-            training views, so jitter buys nothing here, and strong shifts cost: hue and
-            saturation recolour the gadget's colour-coded texture, brightness and contrast the
-            shading that is the texture-less brick's only cue. Real photographs need more.
-        blur_p: probability of a Gaussian blur with sigma in ``BLUR_SIGMA``.
-        noise_p: probability of Gaussian noise of std ``NOISE_STD``.
+            the colour circle (``0 <= x``, hue ``<= 0.5``). The default, (0.2, 0.2, 0, 0), spares
+            the gadget's colour-coded texture and the brick's shading (see docs/decisions.md).
+        blur_p: probability of a Gaussian blur with sigma in ``BLUR_SIGMA`` (default 0.2).
+        noise_p: probability of Gaussian noise of std ``NOISE_STD`` (default 0.3).
     """
 
     rotation_degrees: float = 180.0
@@ -364,7 +323,8 @@ class Augmenter:
         ]
         self._erases = config.erase_p > 0.0
         if self._erases:
-            # value=1 marks the rectangle in the all-zero marker channel (the mask gets 0).
+            # kornia erases the mask with 0 whatever ``value``; value=1 marks the rectangle in
+            # an all-zero marker channel that rides along with the image.
             geometric.append(
                 KA.RandomErasing(scale=config.erase_scale, value=1.0, p=config.erase_p)
             )

@@ -62,9 +62,7 @@ def info_nce(
     negative_logits = queries @ negatives.transpose(1, 2)  # (B, P, J)
     logits = torch.cat([positive_logits, negative_logits], dim=-1)
     # The positive is class 0 of each row: the loss is logsumexp(logits) - logit_0, i.e. minus
-    # the log-softmax at 0; log_softmax's fused forward and backward passes are a little cheaper
-    # than logsumexp's: a full-profile stage-2 step on a Xeon with AMX took 66.4 against 67.7 ms
-    # (`benchmarks/stage2_step.py --threads 2 --rounds 8`), about the machine's noise.
+    # the log-softmax at 0, whose fused passes are a little cheaper (see docs/decisions.md).
     per_pixel = -torch.log_softmax(logits, dim=-1)[..., 0]
     if weights is None:
         return per_pixel.mean()

@@ -1,11 +1,11 @@
 """Training batches made ahead in a worker process, so that augmentation runs beside the steps.
 
 A stage-2 step spends about a fifth of its time augmenting its batch (kornia's affine warp,
-colour jitter and blur on 8 crops: ~20 ms of ~86 ms in one thread on a Xeon). Where a core is
-spare beyond the steps' threads, `batch_stream` moves the batch making onto it: one DataLoader
-worker (forked, one torch thread) calls ``source.next()`` ahead of the training loop. The stream
-is the same with and without the worker, because ``source.next()`` draws only from the source's
-own random state (`nerffeat_lite.stage2.train.TrainingBatches`), which the fork copies.
+colour jitter and blur on 8 crops). Where a core is spare beyond the steps' threads,
+`batch_stream` moves the batch making onto it: one DataLoader worker (forked, one torch thread)
+calls ``source.next()`` ahead of the training loop. The stream is the same with and without the
+worker, because ``source.next()`` draws only from the source's own random state
+(`nerffeat_lite.stage2.train.TrainingBatches`), which the fork copies.
 """
 
 from __future__ import annotations
@@ -41,12 +41,13 @@ class _Batches(IterableDataset):
 
 def default_workers() -> int:
     """1 where the machine has a CPU beyond torch's threads, which run the steps, and processes
-    can fork, else 0. Without a spare CPU the worker competes with the steps: on a 2-core AMD
-    EPYC a stage-2 step in two threads took 107.5 ms with the batches made in the loop against
-    117.4 ms with a worker (`benchmarks/prefetch.py --rounds 3`, side by side). A one-thread
-    process (`nerffeat_lite.experiments.ablation`'s workers, two at a time on two cores) gets none
-    either;
-    Windows cannot fork (a spawned worker would re-import everything and copy the views)."""
+    can fork, else 0.
+
+    Without a spare CPU the worker competes with the steps and slows them (see
+    docs/decisions.md). A one-thread process (`nerffeat_lite.experiments.ablation`'s workers)
+    gets none either, and Windows cannot fork (a spawned worker would re-import everything and
+    copy the views).
+    """
     can_fork = "fork" in multiprocessing.get_all_start_methods()
     threads = torch.get_num_threads()
     return 1 if can_fork and 1 < threads < (os.cpu_count() or 1) else 0

@@ -4,17 +4,12 @@ For a pixel of a training view, the surface point is ``x = o + D_q d`` with ``D_
 where the ray's blend weights have accumulated the fraction ``q`` of its silhouette
 (`nerffeat_lite.rendering.volume.quantile_depth`; z-normalised rays, so ``D_q`` is the camera
 depth). A fitted stage-1 density rises over a few millimetres, not at once, so the weights spread
-over that ramp and the expected depth ``sum_i w_i s_i / S`` lies behind the surface: on the
-data_synth objects (full profile, 60 training views, 256 samples, the points thinned to the
-cloud, signed distance to the true mesh along its normal, + outside) its points lie at a median
--0.94 / -2.51 / -1.26 mm (gadget / brick / ring; diameters 109 / 115 / 114 mm), the median
-termination's (``q = 0.5``) at -0.64 / -1.85 / -1.05 mm, ``q = 0.2``'s at +0.10 / -0.08 /
-+0.04 mm, with half of the points within 0.55 / 0.77 / 0.80 mm of the surface against 1.46 /
-2.51 / 1.74 for the expected depth. A cloud that lies inside the object shrinks its projection,
-and PnP moves the object towards the camera to make up for it. The geometry is frozen in stage 2,
-so the points are computed once per view and cached; the feature field is then evaluated
-directly at them (one evaluation per pixel instead of several along the ray, as the paper's code
-does).
+over that ramp and the expected depth ``sum_i w_i s_i / S`` lies behind the surface, while
+``q = 0.2`` lies on it (see docs/decisions.md). A cloud that lies inside the object shrinks its
+projection, and PnP moves the object towards the camera to make up for it. The geometry is frozen
+in stage 2, so the points are computed once per view and cached; the feature field is then
+evaluated directly at them (one evaluation per pixel instead of several along the ray, as the
+paper's code does).
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ from data_synth import make_object
 from nerffeat_lite.baselines.regression import RegressionEstimator, fit_regression
 from nerffeat_lite.bop import BopDataset, load_mask, load_rgb
 from nerffeat_lite.geometry.crops import crop_image
-from nerffeat_lite.inference.estimator import object_points
+from nerffeat_lite.inference.cloud_frame import object_points
 from nerffeat_lite.stage1.train import fit_stage1
 from nerffeat_lite.stage2.surface import surface_maps
 from nerffeat_lite.views import load_views

@@ -6,7 +6,8 @@ import pytest
 from data_synth import make_object
 from nerffeat_lite.bop import BopDataset, load_models_info
 from nerffeat_lite.evaluation.pose_scoring import evaluate_depth_correction, evaluate_poses
-from nerffeat_lite.inference.estimator import PoseEstimator, PosePrediction
+from nerffeat_lite.inference.estimator import PoseEstimator
+from nerffeat_lite.inference.prediction import PosePrediction
 from nerffeat_lite.stage2.artifacts import stage2_model
 from nerffeat_lite.stage2.evaluate import feature_cloud
 from nerffeat_lite.stage2.surface import surface_maps

@@ -3,7 +3,7 @@ import pytest
 
 from nerffeat_lite.evaluation.symmetry_bias import symmetry_consistency, true_object_points
 from nerffeat_lite.geometry.crops import SquareCrop
-from nerffeat_lite.inference.estimator import PosePrediction
+from nerffeat_lite.inference.prediction import PosePrediction
 
 # A 180 degree rotation about z (the brick's kind of symmetry), identity first.
 FLIP_Z = np.diag([-1.0, -1.0, 1.0, 1.0])

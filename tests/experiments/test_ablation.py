@@ -17,7 +17,7 @@ from nerffeat_lite.experiments.ablation import (
     run_row,
     run_rows,
 )
-from nerffeat_lite.inference.estimator import InferenceConfig
+from nerffeat_lite.inference.config import InferenceConfig
 from nerffeat_lite.stage2.artifacts import stage2_model
 
 
@@ -74,12 +74,14 @@ def test_inference_only_rows_keep_the_pipelines_training():
     assert row.label() == "ring, 6 candidates, 5000 PnP iterations"
     base = InferenceConfig()
     changed = row.inference(base)
-    assert changed.candidates == 6 and changed.pnp.iterations == 5000
-    assert dataclasses.replace(changed, candidates=1, pnp=base.pnp) == base
+    assert changed.matching.candidates == 6 and changed.pnp.iterations == 5000
+    assert dataclasses.replace(changed, matching=base.matching, pnp=base.pnp) == base
     assert AblationRow().inference(base) == base
     plain = AblationRow(object="ring", cloud_symmetry=False)
     assert plain.is_pipeline and plain.label() == "ring, no cloud symmetry"
-    assert plain.inference(base) == dataclasses.replace(base, symmetry=None)
+    assert plain.inference(base) == dataclasses.replace(
+        base, symmetry=dataclasses.replace(base.symmetry, search=None)
+    )
 
 
 def test_a_cnn_from_row_starts_from_that_objects_pipeline_unet(series):

@@ -11,14 +11,16 @@ from nerffeat_lite.fields.analytic import ConstantBox
 from nerffeat_lite.fields.siren import SirenField
 from nerffeat_lite.geometry.bounds import Bounds
 from nerffeat_lite.geometry.crops import SquareCrop, crop_image, crop_mask
-from nerffeat_lite.inference.estimator import (
+from nerffeat_lite.inference.config import (
     InferenceConfig,
-    PoseEstimator,
-    PosePrediction,
-    _uncrop_mask,
+    MatchingConfig,
+    RematchConfig,
+    SymmetryConfig,
 )
-from nerffeat_lite.inference.mask_head import largest_component
+from nerffeat_lite.inference.estimator import PoseEstimator
+from nerffeat_lite.inference.mask_head import largest_component, uncrop_mask
 from nerffeat_lite.inference.pnp import PnPConfig, solve_pnp
+from nerffeat_lite.inference.prediction import PosePrediction
 from nerffeat_lite.stage1.train import Stage1Config, Stage1Model
 from nerffeat_lite.stage2.evaluate import FeatureCloud
 from nerffeat_lite.stage2.train import Stage2Config, Stage2Model
@@ -85,37 +87,35 @@ def test_bad_inputs_are_named():
     with pytest.raises(ValueError, match="mask"):
         estimator.predict(np.zeros((12, 16, 3), dtype=np.uint8), K, mask=np.zeros((5, 5)))
     with pytest.raises(ValueError, match="keep_fraction"):
-        InferenceConfig(keep_fraction=0.0)
+        MatchingConfig(keep_fraction=0.0)
     with pytest.raises(ValueError, match="max_matches"):
-        InferenceConfig(max_matches=3)
+        MatchingConfig(max_matches=3)
     with pytest.raises(ValueError, match="mask_scale"):
         InferenceConfig(mask_scale=0.0)
     with pytest.raises(ValueError, match="mask_refinements"):
         InferenceConfig(mask_refinements=-1)
     with pytest.raises(ValueError, match="silhouette_range"):
         InferenceConfig(silhouette_range=1.0)
-    with pytest.raises(ValueError, match="rematch_pool"):
-        InferenceConfig(rematch_pool=-1)
-    with pytest.raises(ValueError, match="rematch_pixels"):
-        InferenceConfig(rematch_pixels=3)
-    with pytest.raises(ValueError, match="rematch_thresholds_px"):
-        InferenceConfig(rematch_thresholds_px=(3.0, -1.0))
-    with pytest.raises(ValueError, match="rematch_thresholds_px"):
-        InferenceConfig(rematch_thresholds_px=(float("inf"),))
-    with pytest.raises(ValueError, match="symmetry must"):
-        InferenceConfig(symmetry=True)
-    for name, value in (
-        ("symmetry_copies", 1),
-        ("symmetry_iterations", 0),
-        ("symmetry_pool", 0),
-        ("hypotheses", 0),
-        ("symmetry_hypotheses", 0),
-    ):
-        with pytest.raises(ValueError, match=name):
-            InferenceConfig(**{name: value})
+    with pytest.raises(ValueError, match="RematchConfig.pool"):
+        RematchConfig(pool=-1)
+    with pytest.raises(ValueError, match="RematchConfig.pixels"):
+        RematchConfig(pixels=3)
+    with pytest.raises(ValueError, match="thresholds_px"):
+        RematchConfig(thresholds_px=(3.0, -1.0))
+    with pytest.raises(ValueError, match="thresholds_px"):
+        RematchConfig(thresholds_px=(float("inf"),))
+    with pytest.raises(ValueError, match="SymmetryConfig.search must"):
+        SymmetryConfig(search=True)
+    for name, value in (("copies", 1), ("pnp_iterations", 0), ("rematch_pool", 0)):
+        with pytest.raises(ValueError, match=f"SymmetryConfig.{name}"):
+            SymmetryConfig(**{name: value})
+    with pytest.raises(ValueError, match="hypotheses"):
+        InferenceConfig(hypotheses=0)
+    with pytest.raises(ValueError, match="symmetry.hypotheses"):
+        InferenceConfig(symmetry=SymmetryConfig(hypotheses=0))
     with pytest.raises(ValueError, match="seeded RANSAC"):
         InferenceConfig(pnp=PnPConfig(method="epnp"))
-    InferenceConfig(pnp=PnPConfig(method="epnp"), symmetry_hypotheses=1)
+    InferenceConfig(pnp=PnPConfig(method="epnp"), symmetry=SymmetryConfig(hypotheses=1))
 
 
 def _flat_estimator(config: InferenceConfig) -> PoseEstimator:
@@ -125,7 +125,9 @@ def _flat_estimator(config: InferenceConfig) -> PoseEstimator:
 
 
 def test_large_masks_are_subsampled_evenly_to_max_matches():
-    estimator = _flat_estimator(InferenceConfig(max_matches=20, keep_fraction=1.0))
+    estimator = _flat_estimator(
+        InferenceConfig(matching=MatchingConfig(max_matches=20, keep_fraction=1.0))
+    )
     rgb = np.random.default_rng(0).integers(0, 255, (40, 40, 3), dtype=np.uint8)
     mask = np.zeros((40, 40), dtype=bool)
     mask[5:35, 5:35] = True
@@ -136,7 +138,9 @@ def test_large_masks_are_subsampled_evenly_to_max_matches():
     every = np.round(np.linspace(0, len(rows) - 1, 20)).astype(int)
     expected = {(int(c), int(r)) for r, c in zip(rows[every], cols[every], strict=True)}
     assert len(rows) > 20 and {tuple(map(int, p)) for p in prediction.pixels} == expected
-    unlimited = _flat_estimator(InferenceConfig(keep_fraction=1.0, max_matches=10_000))
+    unlimited = _flat_estimator(
+        InferenceConfig(matching=MatchingConfig(keep_fraction=1.0, max_matches=10_000))
+    )
     assert len(unlimited.predict(rgb, K, mask=mask).pixels) == len(rows)
 
 
@@ -164,7 +168,7 @@ def test_the_mask_only_pass_gives_the_full_pass_logits():
 def test_a_crop_mask_goes_back_onto_the_source_image():
     mask = np.random.default_rng(2).random((40, 40)) > 0.5
     crop = SquareCrop(center=(19.5, 19.5), side=16.0, size=16)  # covers pixels 12..27, scale 1
-    back = _uncrop_mask(crop_image(mask, crop, nearest=True), crop, mask.shape)
+    back = uncrop_mask(crop_image(mask, crop, nearest=True), crop, mask.shape)
     expected = np.zeros_like(mask)
     expected[12:28, 12:28] = mask[12:28, 12:28]
     np.testing.assert_array_equal(back, expected)
@@ -208,12 +212,16 @@ def test_candidates_are_the_best_matches_far_enough_apart():
     query = torch.zeros(1, 12)
     query[0, 0] = 1.0
     for k, expected in ((2, [0, 2]), (3, [0, 2, 3]), (5, [0, 2, 3, 4])):
-        estimator = _cloud_estimator(points, features, candidates=k, candidate_separation=0.1)
+        estimator = _cloud_estimator(
+            points, features, matching=MatchingConfig(candidates=k, candidate_separation=0.1)
+        )
         pixel, paired = estimator.candidate_points(query.repeat(2, 1))
         np.testing.assert_array_equal(pixel, [0] * len(expected) + [1] * len(expected))
         np.testing.assert_allclose(paired, np.concatenate([points[expected]] * 2), atol=1e-5)
     # Separation 0 keeps near neighbours: A and A'.
-    estimator = _cloud_estimator(points, features, candidates=2, candidate_separation=0.0)
+    estimator = _cloud_estimator(
+        points, features, matching=MatchingConfig(candidates=2, candidate_separation=0.0)
+    )
     np.testing.assert_allclose(estimator.candidate_points(query)[1], points[:2], atol=1e-5)
 
 
@@ -235,7 +243,9 @@ def test_candidates_let_pnp_use_every_pixel_of_a_symmetric_object():
     features = features / features.norm(dim=1, keepdim=True)  # unit norm: each its own best
     left = torch.from_numpy(pixels[:, 0] < np.median(pixels[:, 0]))
     cloud_features = torch.cat([features, features * (1 + 1e-3 * left[:, None])])  # twin wins left
-    estimator = _cloud_estimator(np.concatenate([half, twin]), cloud_features, candidates=2)
+    estimator = _cloud_estimator(
+        np.concatenate([half, twin]), cloud_features, matching=MatchingConfig(candidates=2)
+    )
     best = estimator.correspondences(features, torch.zeros(200))[1]
     np.testing.assert_allclose(best[left.numpy()], twin[left.numpy()], atol=1e-4)
     single = solve_pnp(best, pixels, K)
@@ -282,8 +292,7 @@ def test_rematching_moves_a_pnp_pose_onto_the_pixels_true_points():
     estimator = _cloud_estimator(
         np.concatenate([true_points, decoys]),
         torch.cat([0.99 * features, features]),
-        rematch_pool=2,
-        rematch_pixels=100,
+        rematch=RematchConfig(pool=2, pixels=100),
     )
     start = pose.copy()
     start[:3, :3] = cv2.Rodrigues(np.array([0.2 + 0.0175, 0.3, -0.1]))[0]
@@ -396,7 +405,7 @@ def test_hypotheses_keep_the_pose_whose_silhouette_fits_the_mask(monkeypatch):
     rgb = np.zeros((height, width, 3), dtype=np.uint8)
     found = {}
     for count in (1, 3):
-        estimator = _box_estimator(hypotheses=count, rematch_pool=0)
+        estimator = _box_estimator(hypotheses=count, rematch=RematchConfig(pool=0))
         seeds.clear()
         prediction = estimator.predict(rgb, _BOX_K, mask=image_mask)
         assert prediction.success and seeds == list(range(count))
@@ -438,14 +447,14 @@ def test_a_symmetry_found_in_the_cloud_gives_pnp_each_matchs_copies():
     )
     np.testing.assert_allclose(both.pose[:3, :3], found[:3, :3], atol=1e-3)
     np.testing.assert_allclose(both.pose[:3, 3], found[:3, 3], atol=0.5)
-    # Re-matching chooses among the copies of each pixel's best symmetry_pool matches.
+    # Re-matching chooses among the copies of each pixel's best symmetry.rematch_pool matches.
     assert estimator.match_pool(features[:5], 16).shape == (5, 2 * 2, 3)
 
 
 def test_a_continuous_symmetry_gives_evenly_spaced_copies_and_none_turns_the_search_off():
     points, features = _box_with_half_turn_features()
-    assert _cloud_estimator(points, features, symmetry=None).symmetry is None
-    estimator = _cloud_estimator(points, features, symmetry_copies=4)
+    assert _cloud_estimator(points, features, symmetry=SymmetryConfig(search=None)).symmetry is None
+    estimator = _cloud_estimator(points, features, symmetry=SymmetryConfig(copies=4))
     estimator.symmetry = dataclasses.replace(
         estimator.symmetry,
         axis=np.array([0.0, 0.0, 1.0]),
@@ -453,10 +462,11 @@ def test_a_continuous_symmetry_gives_evenly_spaced_copies_and_none_turns_the_sea
         continuous=True,
         turns_deg=np.arange(0.0, 360.0, 5.0),
     )
-    assert estimator.silhouette_range == estimator.config.symmetry_silhouette_range > 0
-    assert _cloud_estimator(points, features, symmetry=None).silhouette_range == 0.0
-    assert estimator.hypotheses == estimator.config.symmetry_hypotheses > 1
-    assert _cloud_estimator(points, features, symmetry=None).hypotheses == 1
+    plain = _cloud_estimator(points, features, symmetry=SymmetryConfig(search=None))
+    assert estimator.settings.silhouette_range == estimator.config.symmetry.silhouette_range > 0
+    assert plain.settings.silhouette_range == 0.0
+    assert estimator.settings.hypotheses == estimator.config.symmetry.hypotheses > 1
+    assert plain.settings.hypotheses == 1
     pixel, paired = estimator.symmetric_candidates(np.array([[10.0, 0.0, 3.0]]))
     np.testing.assert_array_equal(pixel, [0, 0, 0, 0])
     expected = [[10.0, 0.0, 3.0], [0.0, 10.0, 3.0], [-10.0, 0.0, 3.0], [0.0, -10.0, 3.0]]

@@ -1,8 +1,8 @@
 """Where the mask head is wrong: its wrong pixels by their distance to the true mask's outline.
 
-Usage: .venv/bin/python benchmarks/mask_errors.py [--object gadget] [--seed S]
-       [--set NAME=VALUE ...]   (a Stage2Config field of the model to load, e.g.
-       --set unet_stem_stride=2)
+Usage: .venv/bin/python -m benchmarks.diagnostics.mask_errors [--object gadget] [--seed S]
+       [--set NAME=VALUE ...] [--json PATH]
+       (--set takes a Stage2Config field of the model to load, e.g. --set unet_stem_stride=2)
 
 Loads (or trains) the object's full-profile stage-2 model and runs its mask head on the 64 px crops
 of the clean test views (their own backgrounds) and of the training views (unaugmented, with their
@@ -13,14 +13,19 @@ two what-ifs: the IoU with every wrong pixel within 2 px of the outline set righ
 is exactly placed), and with every farther one set right (no blobs or holes). A head whose errors
 sit along the outline gains from resolution and sharper edges, one whose errors lie far from it
 from context. The lowest IoUs show whether a few views dominate. Prints figures; asserts nothing.
+
+JSON figures: ``object``, ``unet`` (``widths``, ``stem_stride``, ``steps``, ``dtype``), ``seed``
+and ``sets`` (``clean test views`` and ``training views``: ``crops``, ``iou``,
+``wrong_pixels_per_crop``, ``mask_pixels_per_crop``, ``wrong_share_by_distance`` (per band, as
+``"low-high"`` px), ``iou_near_fixed``, ``iou_far_fixed`` and ``lowest_ious``).
 """
 
 import argparse
 
 import cv2
 import numpy as np
-from overrides import add_model_options, model_config
 
+from benchmarks.common import add_json_option, add_model_options, model_config, save_json
 from data_synth import make_object
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.evaluation.pose_scoring import CLEAN_VISIBILITY
@@ -45,8 +50,8 @@ def iou(predicted: np.ndarray, truth: np.ndarray) -> float:
     return float((predicted & truth).sum() / max((predicted | truth).sum(), 1))
 
 
-def report(name: str, predicted: np.ndarray, truth: np.ndarray) -> None:
-    """Print one set's figures; ``predicted`` and ``truth`` are ``(N, H, W)`` bool."""
+def report(name: str, predicted: np.ndarray, truth: np.ndarray) -> dict:
+    """Print and return one set's figures; ``predicted`` and ``truth`` are ``(N, H, W)`` bool."""
     counts = np.zeros(len(BANDS_PX))
     ious, near_fixed, far_fixed = [], [], []
     for p, m in zip(predicted, truth, strict=True):
@@ -71,12 +76,26 @@ def report(name: str, predicted: np.ndarray, truth: np.ndarray) -> None:
         f"with the farther ones set right {np.mean(far_fixed):.3f}"
     )
     print(f"  lowest IoUs: {', '.join(f'{v:.3f}' for v in sorted(ious)[:5])}")
+    return {
+        "crops": len(truth),
+        "iou": np.mean(ious),
+        "wrong_pixels_per_crop": per_crop,
+        "mask_pixels_per_crop": mask_size,
+        "wrong_share_by_distance": {
+            f"{low:g}-{high:g}": c / max(counts.sum(), 1)
+            for (low, high), c in zip(BANDS_PX, counts, strict=True)
+        },
+        "iou_near_fixed": np.mean(near_fixed),
+        "iou_far_fixed": np.mean(far_fixed),
+        "lowest_ious": sorted(ious)[:5],
+    }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--object", default="gadget")
     add_model_options(parser)
+    add_json_option(parser)
     args = parser.parse_args()
     config = model_config(args, parser)
     stage2 = config.stage2
@@ -88,6 +107,17 @@ def main() -> None:
         f"{stage2.steps} steps, {stage2.unet_dtype}, seed {config.seed}"
     )
     sets = (("clean test views", "test", CLEAN_VISIBILITY), ("training views", "train", 0.0))
+    figures = {
+        "object": args.object,
+        "unet": {
+            "widths": stage2.unet_widths,
+            "stem_stride": stage2.unet_stem_stride,
+            "steps": stage2.steps,
+            "dtype": stage2.unet_dtype,
+        },
+        "seed": config.seed,
+        "sets": {},
+    }
     for name, split, min_visib_fract in sets:
         views = load_views(
             root,
@@ -98,7 +128,8 @@ def main() -> None:
             min_visib_fract=min_visib_fract,
         )
         _, logits = cnn_outputs(model, views.images)
-        report(name, (logits > 0).numpy(), views.masks.numpy())
+        figures["sets"][name] = report(name, (logits > 0).numpy(), views.masks.numpy())
+    save_json("diagnostics.mask_errors", figures, args)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Where the surface points sit: signed distance to the true mesh by the depth that defines them.
 
-Usage: .venv/bin/python benchmarks/surface_bias.py [--objects gadget brick ring] [--samples 256]
-       [--quantiles 0.1 0.2 0.3 0.5]
+Usage: .venv/bin/python -m benchmarks.diagnostics.surface_bias [--objects gadget brick ring]
+       [--samples 256] [--quantiles 0.1 0.2 0.3 0.5] [--json PATH]
 
 Loads (or fits) each object's full-profile stage 1 and renders its 60 training views' masked rays
 (``--samples`` per ray). For the expected depth and each weight quantile
@@ -9,22 +9,25 @@ Loads (or fits) each object's full-profile stage 1 and renders its 60 training v
 pixel, thins the points as the feature cloud is thinned (`nerffeat_lite.stage2.surface.thin_points`,
 the inference's cloud spacing), maps them to the object frame and prints the signed distance to
 the true mesh along its normal (+ outside): mean, median, and the median of its absolute value.
-This is the measurement behind `nerffeat_lite.stage2.surface.SURFACE_QUANTILE`. Reads the CAD model
-(an
-evaluation-only script). Prints figures; asserts nothing.
+This is the measurement behind `nerffeat_lite.stage2.surface.SURFACE_QUANTILE`. Reads the CAD
+model (an evaluation-only script). Prints figures; asserts nothing.
+
+JSON figures: ``rows``, one per (object, depth): ``object``, ``depth`` (``"expected"`` or the
+weight quantile), ``mean_mm``, ``median_mm``, ``median_abs_mm`` and ``points``.
 """
 
 import argparse
 
 import numpy as np
 import torch
-from add_gap import signed_surface_distance
 
+from benchmarks.common import add_json_option, save_json
+from benchmarks.diagnostics.add_gap import signed_surface_distance
 from data_synth import make_object
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
 from nerffeat_lite.geometry.cameras import camera_rays, pixel_grid
-from nerffeat_lite.inference.estimator import object_points
+from nerffeat_lite.inference.cloud_frame import object_points
 from nerffeat_lite.rendering.sampling import ray_box_intersection, stratified_samples
 from nerffeat_lite.rendering.volume import quantile_depth, render_rays
 from nerffeat_lite.stage1.artifacts import stage1_model
@@ -61,10 +64,12 @@ def main() -> None:
     parser.add_argument("--objects", nargs="+", default=["gadget", "brick", "ring"])
     parser.add_argument("--samples", type=int, default=256)
     parser.add_argument("--quantiles", nargs="+", type=float, default=[0.1, 0.2, 0.3, 0.5])
+    add_json_option(parser)
     args = parser.parse_args()
     config = preset("full")
     root = synthetic_dataset(config.data)
     print("signed distance to the true surface (mm, + outside): mean / median / median |d|")
+    rows = []
     for name in args.objects:
         obj = make_object(name)
         stage1, _ = stage1_model(root, obj.obj_id, config.stage1, seed=config.seed, progress=False)
@@ -78,6 +83,17 @@ def main() -> None:
                 f" / {np.median(np.abs(distance)):5.2f}   ({len(distance)} points)",
                 flush=True,
             )
+            rows.append(
+                {
+                    "object": name,
+                    "depth": key,
+                    "mean_mm": distance.mean(),
+                    "median_mm": np.median(distance),
+                    "median_abs_mm": np.median(np.abs(distance)),
+                    "points": len(distance),
+                }
+            )
+    save_json("diagnostics.surface_bias", {"samples": args.samples, "rows": rows}, args)
 
 
 if __name__ == "__main__":

@@ -1,15 +1,18 @@
 """Matching time: the whole similarity matrix and its argmax vs `best_matches`' row blocks.
 
-Usage: .venv/bin/python benchmarks/matching.py [--queries 400] [--keys 13129] [--threads N]
-       [--rounds 5] [--repeats 50]
+Usage: .venv/bin/python -m benchmarks.speed.matching [--queries 400] [--keys 13129] [--threads N]
+       [--rounds 5] [--repeats 50] [--json PATH]
 
 A crop's matched pixels (``--queries``, the inference default ``max_matches``) against a feature
 cloud of ``--keys`` points (13,129 for the gadget at the default spacing), 12-d features. Times
-the whole ``(M, N)`` matrix with numpy's argmax (what inference did before) and
+the whole ``(M, N)`` matrix with numpy's argmax and
 `nerffeat_lite.inference.matching.best_matches` at several block sizes, rounds alternating so the
-machine's
-drifting load hits all alike; checks that every way finds the same matches. Prints ms per call;
-asserts nothing.
+machine's drifting load hits all alike; checks that every way finds the same matches. Prints ms
+per call; asserts nothing.
+
+JSON figures: ``queries``, ``keys``, ``rounds``, ``repeats``, ``same_matches`` (per way: whether
+it finds the whole matrix's matches), ``ms_per_call`` (per way: the median over the rounds) and
+``rounds_ms`` (per way: each round's ms per call).
 """
 
 import argparse
@@ -18,6 +21,7 @@ import time
 import numpy as np
 import torch
 
+from benchmarks.common import add_json_option, save_json
 from nerffeat_lite.inference.matching import best_matches
 
 
@@ -32,6 +36,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--repeats", type=int, default=50)
+    add_json_option(parser)
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -42,8 +47,10 @@ def main() -> None:
     for rows in (8, 32, 128):
         ways[f"blocks of {rows} rows"] = lambda rows=rows: best_matches(queries, keys_t, rows)[1]
     reference = whole_matrix(queries, keys_t)
+    same_matches = {}
     for name, way in ways.items():
         same = np.array_equal(np.asarray(way()), reference)
+        same_matches[name] = same
         print(f"{name}: {'same' if same else 'DIFFERENT'} matches")
     times = {name: [] for name in ways}
     for _ in range(args.rounds):
@@ -55,6 +62,16 @@ def main() -> None:
     print(f"{args.queries} queries x {args.keys} keys, {torch.get_num_threads()} threads")
     for name, values in times.items():
         print(f"  {name:18s} {np.median(values):6.2f} ms per call (median of {args.rounds} rounds)")
+    figures = {
+        "queries": args.queries,
+        "keys": args.keys,
+        "rounds": args.rounds,
+        "repeats": args.repeats,
+        "same_matches": same_matches,
+        "ms_per_call": {name: np.median(values) for name, values in times.items()},
+        "rounds_ms": times,
+    }
+    save_json("speed.matching", figures, args)
 
 
 if __name__ == "__main__":

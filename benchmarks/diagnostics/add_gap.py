@@ -1,6 +1,7 @@
 """Why ADD trails ADD-S and RGB-D: the pose error split into rotation, image plane and depth.
 
-Usage: .venv/bin/python benchmarks/add_gap.py [--object gadget] [--predicted-masks]
+Usage: .venv/bin/python -m benchmarks.diagnostics.add_gap [--object gadget] [--predicted-masks]
+       [--json PATH]
 
 Loads (or trains) the full-profile models of the object, estimates the pose of every clean test
 view (the dataset's visible mask unless ``--predicted-masks``) and prints per view: ADD / d, ADD-S
@@ -11,6 +12,12 @@ above 1 pushes PnP's estimate away from the camera). Then the correlation of tha
 relative depth error, and the signed distance of the feature cloud to the true surface (mean over
 its points, along the mesh normal, + outside), which would bias every view alike. Reads the CAD
 model (an evaluation-only script). Prints figures; asserts nothing.
+
+JSON figures: ``object``, ``masks`` (``predicted`` or ``dataset``), ``views`` (one per clean
+view: ``success``, and for a pose ``add_d``, ``adds_d``, ``rot_deg``, ``xy_mm``, ``z_mm``,
+``z_rel`` and ``scale``), ``match_scale`` (``median``, ``min``, ``max``),
+``scale_depth_correlation`` and ``cloud`` (``points``, ``mean_mm`` and ``median_mm``: the signed
+distance to the true surface).
 """
 
 import argparse
@@ -18,13 +25,12 @@ import argparse
 import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
-from trained import model_and_cloud
 
+from benchmarks.common import add_json_option, save_json, trained_run
 from data_synth import make_object
 from nerffeat_lite.bop.models import load_models_info
 from nerffeat_lite.config import preset
 from nerffeat_lite.evaluation.pose_scoring import evaluate_poses
-from nerffeat_lite.inference.estimator import PoseEstimator
 
 
 def spread_scale(pixels: np.ndarray, projections: np.ndarray) -> float:
@@ -45,11 +51,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--object", default="gadget")
     parser.add_argument("--predicted-masks", action="store_true")
+    add_json_option(parser)
     args = parser.parse_args()
     config = preset("full")
     obj = make_object(args.object)
-    root, _, model, cloud = model_and_cloud(config, args.object)
-    estimator = PoseEstimator(model, cloud, config.inference)
+    root, _, run = trained_run(config, args.object)
+    estimator = run.estimator
     evaluation = evaluate_poses(
         estimator, root, obj.obj_id, gt_mask=not args.predicted_masks, progress=False
     )
@@ -57,7 +64,7 @@ def main() -> None:
     print(f"{args.object}, clean views, {'predicted' if args.predicted_masks else 'dataset'} masks")
     header = ("ADD/d", "ADD-S/d", "rot deg", "xy mm", "z mm", "z/z", "scale")
     print(" ".join(f"{name:>7}" for name in header))
-    scales, depth_errors = [], []
+    scales, depth_errors, rows = [], [], []
     for k in evaluation.part("clean"):
         frame, prediction, errors = (
             evaluation.frames[k],
@@ -66,6 +73,7 @@ def main() -> None:
         )
         if not prediction.success:
             print("  no pose")
+            rows.append({"success": False})
             continue
         truth, pose = frame.T_m2c, prediction.pose
         cosine = (np.trace(pose[:3, :3].T @ truth[:3, :3]) - 1.0) / 2.0
@@ -82,6 +90,8 @@ def main() -> None:
         values += (np.hypot(shift[0], shift[1]), shift[2], depth_errors[-1], scale)
         cells = [f"{value:7.2f}" for value in values[:5]] + [f"{v:7.3f}" for v in values[5:]]
         print(" ".join(cells))
+        names = ("add_d", "adds_d", "rot_deg", "xy_mm", "z_mm", "z_rel", "scale")
+        rows.append({"success": True} | dict(zip(names, values, strict=True)))
     correlation = np.corrcoef(scales, depth_errors)[0, 1]
     print(
         f"match scale: median {np.median(scales):.3f}, range {min(scales):.3f}-{max(scales):.3f}; "
@@ -92,6 +102,19 @@ def main() -> None:
         f"feature cloud: {len(distances)} points, signed distance to the true surface mean "
         f"{distances.mean():.2f} mm, median {np.median(distances):.2f} mm (+ = outside)"
     )
+    figures = {
+        "object": args.object,
+        "masks": "predicted" if args.predicted_masks else "dataset",
+        "views": rows,
+        "match_scale": {"median": np.median(scales), "min": min(scales), "max": max(scales)},
+        "scale_depth_correlation": correlation,
+        "cloud": {
+            "points": len(distances),
+            "mean_mm": distances.mean(),
+            "median_mm": np.median(distances),
+        },
+    }
+    save_json("diagnostics.add_gap", figures, args)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Grid-field blend: `nerffeat_lite.fields.trilinear` vs ``grid_sample``, alone and in stage 1.
 
-Usage: .venv/bin/python benchmarks/trilinear.py [--threads 2] [--steps 40] [--rounds 3]
+Usage: .venv/bin/python -m benchmarks.speed.trilinear [--threads 2] [--steps 40] [--rounds 3]
+       [--json PATH]
 
 1. The blend alone, forward + backward, at a stage-1 step's size (13 channels, 64^3 lattice,
    2048 rays x 48 samples), both ways, checked equal first.
@@ -8,6 +9,10 @@ Usage: .venv/bin/python benchmarks/trilinear.py [--threads 2] [--steps 40] [--ro
    coarse 32^3 grid first, then 64^3), with the grid field reading through each of the two.
 
 Rounds alternate so that the machine's drifting load hits both alike. Prints ms; asserts nothing.
+
+JSON figures: ``blend_max_difference``, ``blend_ms`` (per way: the best round's forward +
+backward), ``blend_rounds_ms``, ``stage1_step_ms`` (per way: the best round's ms per stage-1
+step) and ``stage1_rounds_ms``.
 """
 
 import argparse
@@ -17,6 +22,7 @@ import time
 import torch
 import torch.nn.functional as F
 
+from benchmarks.common import add_json_option, save_json
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
 from nerffeat_lite.fields import grid as grid_module
@@ -55,6 +61,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--steps", type=int, default=40)
     parser.add_argument("--rounds", type=int, default=3)
+    add_json_option(parser)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     ways = {"grid_sample": grid_sample_blend, "trilinear": trilinear}
@@ -70,6 +77,7 @@ def main() -> None:
             times[name].append(blend_ms(blend, grid, points))
     for name, values in times.items():
         print(f"blend forward + backward, {name:>11}: {min(values):6.1f} ms (best round)")
+    blend_times = times
 
     config = preset("full")
     root = synthetic_dataset(config.data, progress=False)
@@ -82,6 +90,14 @@ def main() -> None:
     for name, values in times.items():
         rounds = ", ".join(f"{v:.0f}" for v in values)
         print(f"stage-1 step, {name:>11}: {min(values):6.1f} ms best ({rounds} ms per round)")
+    figures = {
+        "blend_max_difference": difference,
+        "blend_ms": {name: min(values) for name, values in blend_times.items()},
+        "blend_rounds_ms": blend_times,
+        "stage1_step_ms": {name: min(values) for name, values in times.items()},
+        "stage1_rounds_ms": times,
+    }
+    save_json("speed.trilinear", figures, args)
 
 
 if __name__ == "__main__":

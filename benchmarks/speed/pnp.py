@@ -1,8 +1,9 @@
 """PnP inside RANSAC on synthetic matches: success, accuracy and time per method and setting.
 
-Usage: .venv/bin/python benchmarks/pnp.py [--trials 5] [--matches 2000] [--noise 0.5]
+Usage: .venv/bin/python -m benchmarks.speed.pnp [--trials 5] [--matches 2000] [--noise 0.5]
     [--outliers 0.4 0.7 0.85] [--iterations 100 500 1000] [--thresholds 1 2 4 8]
-    [--local-optimisation on off] [--refine-error object_space|reprojection] [--no-refine]
+    [--methods METHOD ...] [--local-optimisation on off]
+    [--refine-error object_space|reprojection] [--no-refine] [--json PATH]
 
 Each trial draws a random pose of a 100 mm cube of points about 500 mm in front of a 160x120
 camera (f = 300 px), projects the points, adds Gaussian noise of ``--noise`` px per axis and
@@ -14,6 +15,10 @@ inlier recall and precision, and median time (ms, refinement included). The nois
 pixels, where the reprojection polish is the right fit; the default polish, the object-space one,
 is for noise on the 3D points (`nerffeat_lite.inference.pnp.PnPConfig`). Runs single-threaded
 (OpenCV and BLAS) so times compare across machines with background load; asserts nothing.
+
+JSON figures: ``opencv``, ``total_seconds`` and ``rows``, one per cell: ``outliers``, ``method``,
+``local_optimisation``, ``iterations``, ``threshold_px``, ``success``, ``rot_deg``,
+``trans_pct``, ``recall``, ``precision`` and ``ms``.
 """
 
 import argparse
@@ -26,6 +31,7 @@ import time  # noqa: E402
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
+from benchmarks.common import add_json_option, save_json  # noqa: E402
 from nerffeat_lite.inference.pnp import METHODS, REFINE_ERRORS, PnPConfig, solve_pnp  # noqa: E402
 
 K = np.array([[300.0, 0.0, 80.0], [0.0, 300.0, 60.0], [0.0, 0.0, 1.0]])
@@ -104,6 +110,7 @@ def main() -> None:
         metavar="{on,off}",
         help="USAC's sigma-consensus local optimisation, one row per value",
     )
+    add_json_option(parser)
     args = parser.parse_args()
     cv2.setNumThreads(1)
     print(
@@ -116,6 +123,7 @@ def main() -> None:
         f"{'t %':>7} {'recall':>6} {'prec':>5} {'ms':>7}"
     )
     start = time.perf_counter()
+    rows = []
     for outlier_ratio in args.outliers:
         rng = np.random.default_rng(0)
         trials = [
@@ -145,7 +153,19 @@ def main() -> None:
                 f"{cell['success']:5.2f} {cell['rot_deg']:8.3f} {cell['trans_pct']:7.3f} "
                 f"{cell['recall']:6.3f} {cell['precision']:5.3f} {cell['ms']:7.1f}"
             )
-    print(f"total {time.perf_counter() - start:.1f} s")
+            rows.append(
+                {
+                    "outliers": outlier_ratio,
+                    "method": method,
+                    "local_optimisation": lo,
+                    "iterations": iterations,
+                    "threshold_px": threshold,
+                    **cell,
+                }
+            )
+    total = time.perf_counter() - start
+    print(f"total {total:.1f} s")
+    save_json("speed.pnp", {"opencv": cv2.__version__, "total_seconds": total, "rows": rows}, args)
 
 
 if __name__ == "__main__":

@@ -1,10 +1,14 @@
 """Training-step time of the learned fields on this machine.
 
-Usage: .venv/bin/python benchmarks/fields_speed.py [--threads N]
+Usage: .venv/bin/python -m benchmarks.speed.fields [--threads N] [--json PATH]
+
 One step = render 4096 rays x 64 samples through the [-1, 1]^3 cube, MSE on colour and silhouette,
 backward, Adam step. Prints the best of a few steps (after one warm-up step) per field
 configuration; asserts nothing. On a 2-core machine shared with another busy process, two torch
 threads can be many times slower than one: compare ``--threads 1``.
+
+JSON figures: ``rays``, ``samples`` and ``fields``, one per configuration: ``name``,
+``ms_per_step`` (the best step) and ``m_samples_per_s``.
 """
 
 import argparse
@@ -12,6 +16,7 @@ import time
 
 import torch
 
+from benchmarks.common import add_json_option, save_json
 from nerffeat_lite.fields import GridField, NerfMLPField
 from nerffeat_lite.rendering.sampling import ray_box_intersection, stratified_samples
 from nerffeat_lite.rendering.volume import render_rays
@@ -52,7 +57,9 @@ def step_time(field: torch.nn.Module, optimiser: torch.optim.Optimizer, repeats:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=None, help="torch threads (default: all)")
-    threads = parser.parse_args().threads
+    add_json_option(parser)
+    args = parser.parse_args()
+    threads = args.threads
     if threads is not None:
         torch.set_num_threads(threads)
     torch.manual_seed(0)
@@ -70,6 +77,7 @@ def main() -> None:
         ),
         ("NerfMLPField paper (K 60, W 256)", lambda: NerfMLPField(), 2, False),
     ]
+    fields = []
     for name, make, repeats, is_grid in configs:
         field = make()
         groups = field.parameter_groups(0.1, 3e-3) if is_grid else field.parameters()
@@ -77,6 +85,8 @@ def main() -> None:
         best = step_time(field, optimiser, repeats)
         rate = RAYS * SAMPLES / best / 1e6
         print(f"{name:34s} {best * 1000:8.1f} ms per step ({rate:.2f} M samples/s)", flush=True)
+        fields.append({"name": name, "ms_per_step": best * 1000, "m_samples_per_s": rate})
+    save_json("speed.fields", {"rays": RAYS, "samples": SAMPLES, "fields": fields}, args)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import torch
 
-from nerffeat_lite.visual import pca_rgb
+from nerffeat_lite.experiments.visual import pca_rgb
 
 
 def test_principal_components_match_numpy():

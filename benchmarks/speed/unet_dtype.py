@@ -1,6 +1,7 @@
 """Does this CPU train the U-Net faster in bfloat16? The check behind the full profile's stage 2.
 
-Usage: .venv/bin/python benchmarks/unet_dtype.py [--threads 2] [--rounds 5] [--steps 10]
+Usage: .venv/bin/python -m benchmarks.speed.unet_dtype [--threads 2] [--rounds 5] [--steps 10]
+       [--json PATH]
 
 `nerffeat_lite.config.full_stage2` reads the CPU's flags
 (`nerffeat_lite.stage2.unet.native_bfloat16`):
@@ -11,6 +12,10 @@ and layout of `nerffeat_lite.stage2.train.Stage2Config`'s defaults), the four al
 ``--rounds`` rounds so that the machine's drifting load hits all alike, and prints the median ms
 per step, the flags, and the choice the profile makes here. The choice is right where the
 full-resolution bfloat16 step costs well under the float32 one. Prints figures; asserts nothing.
+
+JSON figures: ``batch``, ``crop``, ``ms_per_step`` (per U-Net and precision: the median over the
+rounds), ``rounds_ms`` (each round's), ``cpu_flags``, ``native_bfloat16`` and ``profile_choice``
+(the full profile's ``resolution``, ``unet_widths`` and ``unet_dtype`` here).
 """
 
 import argparse
@@ -20,6 +25,7 @@ import time
 
 import torch
 
+from benchmarks.common import add_json_option, save_json
 from nerffeat_lite.config import full_resolution_stage2, full_stage2
 from nerffeat_lite.stage2.train import Stage2Config, make_unet
 from nerffeat_lite.stage2.unet import UNet, native_bfloat16
@@ -50,6 +56,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--steps", type=int, default=10)
+    add_json_option(parser)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -80,6 +87,20 @@ def main() -> None:
         f"native bfloat16: {'yes' if native_bfloat16() else 'no'}; the full profile trains the "
         f"{resolution}-resolution U-Net {chosen.unet_widths} in {chosen.unet_dtype}"
     )
+    figures = {
+        "batch": BATCH,
+        "crop": CROP,
+        "ms_per_step": {label: statistics.median(t) for label, (_, _, t) in runs.items()},
+        "rounds_ms": {label: t for label, (_, _, t) in runs.items()},
+        "cpu_flags": flags,
+        "native_bfloat16": native_bfloat16(),
+        "profile_choice": {
+            "resolution": resolution,
+            "unet_widths": chosen.unet_widths,
+            "unet_dtype": chosen.unet_dtype,
+        },
+    }
+    save_json("speed.unet_dtype", figures, args)
 
 
 if __name__ == "__main__":

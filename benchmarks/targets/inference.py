@@ -1,14 +1,19 @@
 """Inference targets: ADD recall on clean and occluded test views, and time per image.
 
-Usage: .venv/bin/python benchmarks/inference.py [--object gadget] [--threads N] [--spacing S ...]
-       [--set NAME=VALUE ...]   (an InferenceConfig field, e.g. --set max_matches=200) [--seed S]
+Usage: .venv/bin/python -m benchmarks.targets.inference [--object gadget] [--threads N]
+       [--spacing S ...] [--seed S] [--json PATH]
+       [--set NAME=VALUE ...]   (an InferenceConfig field, e.g. --set matching.max_matches=200)
 
 Loads (or trains) the full-profile stage 1 and stage 2 of the object, builds the feature cloud and
 estimates the pose of every test image from its RGB (mask predicted by the U-Net), from RGB with
 the dataset's visible mask, and from RGB-D. Prints ADD / ADD-S recall at 0.1 d, AR over MSSD and
 MSPD, and the median time per image by step (mask, CNN, matching, PnP), for each cloud spacing
 given; ``--seed`` picks the models of another seed (trained if not cached, as
-`benchmarks/stage2.py --seed` caches them). Prints figures; asserts nothing.
+``benchmarks.targets.stage2 --seed`` caches them). Prints figures; asserts nothing.
+
+JSON figures: ``object``, ``targets``, and ``rows``, one per (cloud spacing, input): ``spacing``,
+``cloud_points``, ``input`` (``rgb``, ``rgb_dataset_mask`` or ``rgbd``), ``add_clean``,
+``add_occluded``, ``adds_clean``, ``ar_clean`` and ``ms_per_image`` (the median ms of each step).
 """
 
 import argparse
@@ -16,17 +21,14 @@ import dataclasses
 
 import numpy as np
 import torch
-from overrides import add_set_option, apply_overrides
 
+from benchmarks.common import add_json_option, add_set_option, apply_overrides, save_json
 from data_synth import make_object
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import preset
 from nerffeat_lite.evaluation.pose_scoring import evaluate_poses
-from nerffeat_lite.inference.estimator import InferenceConfig, PoseEstimator
-from nerffeat_lite.stage2.artifacts import stage2_model
-from nerffeat_lite.stage2.evaluate import feature_cloud
-from nerffeat_lite.stage2.surface import surface_maps
-from nerffeat_lite.views import load_views
+from nerffeat_lite.inference.config import InferenceConfig
+from nerffeat_lite.pipeline import fit
 
 TARGETS = {"add_clean": 0.95, "add_occluded": 0.70, "ms_per_image": 35.0}
 
@@ -38,6 +40,7 @@ def main() -> None:
     parser.add_argument("--spacing", type=float, nargs="+", default=None)
     parser.add_argument("--seed", type=int, default=None, help="the profile's seed if omitted")
     add_set_option(parser, InferenceConfig)
+    add_json_option(parser)
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -48,20 +51,23 @@ def main() -> None:
     inference = apply_overrides(inference, args.set, parser)
     root = synthetic_dataset(config.data)
     obj_id = make_object(args.object).obj_id
-    model, _ = stage2_model(root, obj_id, config.stage1, config.stage2, seed=config.seed)
-    views = load_views(root, obj_id, config.stage2.crop_size, segment=False)
-    surfaces = surface_maps(model.stage1, views, config.stage2.surface_samples)
     print(f"{args.object}: {torch.get_num_threads()} threads")
+    rows = []
     for spacing in args.spacing or [inference.cloud_spacing]:
-        cloud = feature_cloud(model, surfaces, spacing)
-        estimator = PoseEstimator(
-            model, cloud, dataclasses.replace(inference, cloud_spacing=spacing)
+        settings = dataclasses.replace(inference, cloud_spacing=spacing)
+        run = fit(
+            root,
+            obj_id,
+            config=dataclasses.replace(config, inference=settings),
+            seed=config.seed,
+            cache=True,
         )
-        print(f"\ncloud spacing {spacing}: {len(cloud.points)} points")
-        for name, gt_mask, depth in (
-            ("RGB", False, False),
-            ("RGB, dataset mask", True, False),
-            ("RGB-D", False, True),
+        estimator = run.estimator
+        print(f"\ncloud spacing {spacing}: {len(run.cloud.points)} points")
+        for name, key, gt_mask, depth in (
+            ("RGB", "rgb", False, False),
+            ("RGB, dataset mask", "rgb_dataset_mask", True, False),
+            ("RGB-D", "rgbd", False, True),
         ):
             evaluation = evaluate_poses(
                 estimator, root, obj_id, gt_mask=gt_mask, depth=depth, progress=False
@@ -82,6 +88,19 @@ def main() -> None:
                 + ", ".join(f"{k} {v:.1f}" for k, v in steps.items())
                 + f" (target total {TARGETS['ms_per_image']:.0f})"
             )
+            rows.append(
+                {
+                    "spacing": spacing,
+                    "cloud_points": len(run.cloud.points),
+                    "input": key,
+                    "add_clean": clean["add_recall"],
+                    "add_occluded": occluded["add_recall"],
+                    "adds_clean": clean["adds_recall"],
+                    "ar_clean": clean["ar"],
+                    "ms_per_image": steps,
+                }
+            )
+    save_json("targets.inference", {"object": args.object, "targets": TARGETS, "rows": rows}, args)
 
 
 if __name__ == "__main__":

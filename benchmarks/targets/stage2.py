@@ -1,7 +1,7 @@
 """Stage-2 targets: held-out correspondence accuracy, mask-head IoU and training time.
 
-Usage: .venv/bin/python benchmarks/stage2.py [--object gadget] [--steps N] [--threads N] [--seed S]
-       [--cnn-from OBJECT] [--set NAME=VALUE ...]
+Usage: .venv/bin/python -m benchmarks.targets.stage2 [--object gadget] [--steps N] [--threads N]
+       [--seed S] [--cnn-from OBJECT] [--set NAME=VALUE ...] [--json PATH]
        (--set takes a Stage2Config field, e.g. --set "unet_widths=(16, 32, 64, 128)")
 
 Fits (or loads from the cache) the full-profile stage 1 of the object, then trains stage 2 on its
@@ -18,6 +18,15 @@ from another object's full-profile U-Net (loaded from the cache or trained first
 `nerffeat_lite.stage2.train.fit_stage2`'s ``initial_cnn``). The trained model is cached where the
 notebooks look for it, except with ``--cnn-from`` (it is not the pipeline's model). Prints
 figures; asserts nothing.
+
+JSON figures: ``object``, ``stage1_cached``, ``stage1_seconds``, ``chance`` (the untrained
+networks' ``correspondence_accuracy`` and ``mask_iou``), ``tracking`` (one entry per tracked step:
+``step``, ``seconds``, ``infonce``, ``correspondence_accuracy``, ``symmetric_accuracy``,
+``mask_iou``, ``median_error_mm``), then the final ``correspondence_accuracy``, ``mask_iou``,
+``seconds`` (surface points + training), ``targets`` (each one's ``target``, ``relation`` and
+``met``), ``mask_iou_raw``, ``median_error_mm``, ``diameter_mm``, ``symmetric_accuracy`` (None
+for an asymmetric object), ``symmetry_transforms``, ``training_views``, ``held_out_views``,
+``crop_size``, ``steps`` and ``cnn_from``.
 """
 
 import argparse
@@ -25,8 +34,8 @@ import dataclasses
 import time
 
 import torch
-from overrides import add_set_option, apply_overrides
 
+from benchmarks.common import add_json_option, add_set_option, apply_overrides, save_json
 from data_synth import make_object
 from nerffeat_lite.bop import load_models_info
 from nerffeat_lite.cache import synthetic_dataset
@@ -58,6 +67,7 @@ def main() -> None:
         "--cnn-from", default=None, help="start the U-Net from this object's full-profile U-Net"
     )
     add_set_option(parser, Stage2Config)
+    add_json_option(parser)
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -97,8 +107,21 @@ def main() -> None:
             model, held_out, cloud, diameter, symmetries=symmetries if symmetric else None
         )
 
+    tracking = []
+
     def track(step, model):
         metrics = held_out_metrics(model)
+        tracking.append(
+            {
+                "step": step,
+                "seconds": model.history[-1]["seconds"],
+                "infonce": model.history[-1]["contrastive"],
+                "correspondence_accuracy": metrics.correspondence_accuracy,
+                "symmetric_accuracy": metrics.symmetric_accuracy if symmetric else None,
+                "mask_iou": metrics.mask_iou,
+                "median_error_mm": metrics.median_error_mm,
+            }
+        )
         print(
             f"  step {step:5d}  {model.history[-1]['seconds']:6.1f} s  InfoNCE "
             f"{model.history[-1]['contrastive']:.3f}  "
@@ -134,7 +157,7 @@ def main() -> None:
     )
     if initial_cnn is None:
         # The model is the one `stage2_model` would train (same views, seed, settings): cache
-        # it, so that benchmarks/inference.py and the notebooks load it instead of training.
+        # it, so that benchmarks.targets.inference and the notebooks load it instead of training.
         save_stage2(
             model,
             stage2_cache_path(root, obj_id, config.stage1, stage2, config.seed),
@@ -157,11 +180,13 @@ def main() -> None:
         ("mask-head IoU (largest component)", metrics.mask_iou, ">=", "mask_iou"),
         ("stage-2 seconds (surface points + training)", seconds, "<=", "seconds"),
     ]
+    targets = {}
     for name, value, relation, key in rows:
         target = TARGETS[key]
         met = value >= target if relation == ">=" else value <= target
         verdict = "met" if met else "NOT met"
         print(f"  {name:44s} {value:8.3f}   target {relation} {target:g}: {verdict}")
+        targets[key] = {"target": target, "relation": relation, "met": met}
     print(f"  mask-head IoU of every positive logit: {metrics.mask_iou_raw:.3f}")
     print(f"  median match error: {metrics.median_error_mm:.1f} mm (diameter {diameter:.1f} mm)")
     if symmetric:
@@ -169,6 +194,31 @@ def main() -> None:
             f"  accuracy up to the {len(symmetries)} symmetry transforms: "
             f"{metrics.symmetric_accuracy:.3f}"
         )
+    figures = {
+        "object": args.object,
+        "stage1_cached": cached,
+        "stage1_seconds": stage1.history[-1]["seconds"],
+        "chance": {
+            "correspondence_accuracy": chance.correspondence_accuracy,
+            "mask_iou": chance.mask_iou,
+        },
+        "tracking": tracking,
+        "correspondence_accuracy": metrics.correspondence_accuracy,
+        "mask_iou": metrics.mask_iou,
+        "seconds": seconds,
+        "targets": targets,
+        "mask_iou_raw": metrics.mask_iou_raw,
+        "median_error_mm": metrics.median_error_mm,
+        "diameter_mm": diameter,
+        "symmetric_accuracy": metrics.symmetric_accuracy if symmetric else None,
+        "symmetry_transforms": len(symmetries),
+        "training_views": len(views),
+        "held_out_views": len(held_out),
+        "crop_size": stage2.crop_size,
+        "steps": model.history[-1]["step"],
+        "cnn_from": args.cnn_from,
+    }
+    save_json("targets.stage2", figures, args)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """What a perfect stage-1 field scores on the series' held-out crops: the data's IoU and PSNR.
 
-Usage: .venv/bin/python benchmarks/crop_ceiling.py [--objects gadget brick ring] [--crop-size 64]
+Usage: .venv/bin/python -m benchmarks.diagnostics.crop_ceiling [--objects gadget brick ring]
+       [--crop-size 64] [--json PATH]
 
 For every clean test view (visible fraction >= 0.95) of each object, the crop the evaluation uses
 (`square_crop_around_mask` of the dataset's visible mask) is cut as `nerffeat_lite.views.load_views`
@@ -20,12 +21,16 @@ renders, since a field is rendered the same way.
 
 Prints means and minima per object; asserts nothing. Reads the CAD model (an evaluation-only
 script).
+
+JSON figures: ``crop_size`` and ``objects``, per object: ``views`` and, each as ``mean`` and
+``min``, ``iou_nearest``, ``iou_crop_mask``, ``psnr_db`` and ``source_max_diff``.
 """
 
 import argparse
 
 import numpy as np
 
+from benchmarks.common import add_json_option, save_json
 from data_synth import make_object
 from data_synth.renderer import render
 from nerffeat_lite.bop.images import load_mask, load_rgb
@@ -53,12 +58,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--objects", nargs="+", default=["gadget", "brick", "ring"])
     parser.add_argument("--crop-size", type=int, default=preset("full").stage1.crop_size)
+    add_json_option(parser)
     args = parser.parse_args()
     root = synthetic_dataset(preset("full").data)
     size = args.crop_size
     print(f"The true object rendered at the {size} px crop cameras vs the crops, clean test views")
     header = ("IoU nearest", "IoU crop_mask", "PSNR dB", "source max diff")
     print(f"{'object':8} {'views':>5} " + " ".join(f"{h:>18}" for h in header))
+    keys = dict(
+        zip(header, ("iou_nearest", "iou_crop_mask", "psnr_db", "source_max_diff"), strict=True)
+    )
+    objects = {}
     for name in args.objects:
         obj = make_object(name)
         frames = [
@@ -84,6 +94,10 @@ def main() -> None:
             scores["source max diff"].append(float(np.abs(resampled - target).max() * 255.0))
         cells = [f"{np.mean(v):.3f} (min {np.min(v):.3f})" for v in scores.values()]
         print(f"{name:8} {len(frames):5d} " + " ".join(f"{c:>18}" for c in cells))
+        objects[name] = {"views": len(frames)} | {
+            keys[h]: {"mean": np.mean(v), "min": np.min(v)} for h, v in scores.items()
+        }
+    save_json("diagnostics.crop_ceiling", {"crop_size": size, "objects": objects}, args)
 
 
 if __name__ == "__main__":
