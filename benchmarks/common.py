@@ -28,7 +28,7 @@ from nerffeat_lite.atomic import atomic_write
 from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import SeriesConfig, preset
 from nerffeat_lite.pipeline import Run, fit
-from nerffeat_lite.stage2.train import Stage2Config
+from nerffeat_lite.stage2.config import Stage2Config
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 """The repository's root folder (the one holding ``benchmarks/``)."""

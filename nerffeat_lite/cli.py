@@ -186,10 +186,11 @@ def _fit(args: argparse.Namespace) -> int:
     run = fit(args.dataset, args.obj_id, config=config, seed=seed)
     run.save(out)
     seconds, model = run.info["seconds"], run.model
+    variant = f", stage 2 {config.stage2_variant}" if config.stage2_variant else ""
     summary = (
         f"Fitted obj_id {args.obj_id} of {args.dataset} on {run.info['train_views']} training "
-        f"views (profile {config.profile}, seed {seed}) in {seconds['total']:.1f} s: loading "
-        f"{seconds['load']:.1f} s, stage 1 {seconds['stage1']:.1f} s "
+        f"views (profile {config.profile}{variant}, seed {seed}) in {seconds['total']:.1f} s: "
+        f"loading {seconds['load']:.1f} s, stage 1 {seconds['stage1']:.1f} s "
         f"({len(model.stage1.history)} steps, training PSNR "
         f"{model.stage1.history[-1]['psnr']:.1f} dB), surface points "
         f"{seconds['surfaces']:.1f} s, stage 2 {seconds['stage2']:.1f} s "

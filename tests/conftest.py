@@ -7,7 +7,7 @@ from nerffeat_lite.cache import synthetic_dataset
 from nerffeat_lite.config import SeriesConfig
 from nerffeat_lite.stage1.train import Stage1Config
 from nerffeat_lite.stage2.augment import AugmentConfig
-from nerffeat_lite.stage2.train import Stage2Config
+from nerffeat_lite.stage2.config import FeatureFieldConfig, Stage2Config, UNetConfig
 
 
 @pytest.fixture(scope="session")
@@ -40,9 +40,9 @@ def tiny_series(tmp_path_factory):
             batch_images=4,
             positives_per_image=32,
             negatives=64,
-            unet_widths=(4, 8),
-            unet_stem_stride=1,  # 20 px crops: too small to run the U-Net at half resolution
-            siren_width=16,
+            # 20 px crops: too small to run the U-Net at half resolution
+            unet=UNetConfig(widths=(4, 8), stem_stride=1),
+            feature_field=FeatureFieldConfig(width=16),
             warmup_steps=5,
             surface_samples=20,
             backgrounds=4,

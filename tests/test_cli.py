@@ -28,7 +28,7 @@ from nerffeat_lite.errors import FileProblem
 from nerffeat_lite.inference.estimator import PoseEstimator
 from nerffeat_lite.run_folder import RUN_FILES, RUN_FORMAT, check_run_target, read_run_json
 from nerffeat_lite.stage1.train import Stage1Config
-from nerffeat_lite.stage2.train import Stage2Config
+from nerffeat_lite.stage2.config import FeatureFieldConfig, Stage2Config, UNetConfig
 
 # lr_grid=0.3: in so few steps the default rate leaves some views without a surface pixel.
 TINY = dataclasses.replace(
@@ -49,8 +49,8 @@ TINY = dataclasses.replace(
         batch_images=4,
         positives_per_image=32,
         negatives=64,
-        unet_widths=(4, 8),
-        siren_width=16,
+        unet=UNetConfig(widths=(4, 8)),
+        feature_field=FeatureFieldConfig(width=16),
         warmup_steps=2,
         surface_samples=24,
         backgrounds=4,

@@ -13,7 +13,7 @@ from nerffeat_lite.config import preset
 from nerffeat_lite.errors import FileProblem
 from nerffeat_lite.inference.config import InferenceConfig, MatchingConfig
 from nerffeat_lite.stage1.train import Stage1Config
-from nerffeat_lite.stage2.train import Stage2Config
+from nerffeat_lite.stage2.config import FeatureFieldConfig, Stage2Config, UNetConfig
 
 TINY = dataclasses.replace(
     preset("quick"),
@@ -33,8 +33,8 @@ TINY = dataclasses.replace(
         batch_images=4,
         positives_per_image=32,
         negatives=64,
-        unet_widths=(4, 8),
-        siren_width=16,
+        unet=UNetConfig(widths=(4, 8)),
+        feature_field=FeatureFieldConfig(width=16),
         warmup_steps=2,
         surface_samples=24,
         backgrounds=4,

@@ -8,7 +8,7 @@ from nerffeat_lite.config import preset
 from nerffeat_lite.inference.cloud_symmetry import SymmetrySearch
 from nerffeat_lite.inference.config import InferenceConfig, RematchConfig, SymmetryConfig
 from nerffeat_lite.settings import from_plain, to_plain
-from nerffeat_lite.stage2.train import Stage2Config
+from nerffeat_lite.stage2.config import Stage2Config
 
 
 @pytest.mark.parametrize(

@@ -2,7 +2,7 @@
 
 Usage: .venv/bin/python -m benchmarks.diagnostics.mask_errors [--object gadget] [--seed S]
        [--set NAME=VALUE ...] [--json PATH]
-       (--set takes a Stage2Config field of the model to load, e.g. --set unet_stem_stride=2)
+       (--set takes a Stage2Config field of the model to load, e.g. --set unet.stem_stride=2)
 
 Loads (or trains) the object's full-profile stage-2 model and runs its mask head on the 64 px crops
 of the clean test views (their own backgrounds) and of the training views (unaugmented, with their
@@ -103,17 +103,17 @@ def main() -> None:
     obj_id = make_object(args.object).obj_id
     model, _ = stage2_model(root, obj_id, config.stage1, stage2, seed=config.seed)
     print(
-        f"{args.object}: U-Net {stage2.unet_widths}, stem stride {stage2.unet_stem_stride}, "
-        f"{stage2.steps} steps, {stage2.unet_dtype}, seed {config.seed}"
+        f"{args.object}: U-Net {stage2.unet.widths}, stem stride {stage2.unet.stem_stride}, "
+        f"{stage2.steps} steps, {stage2.unet.dtype}, seed {config.seed}"
     )
     sets = (("clean test views", "test", CLEAN_VISIBILITY), ("training views", "train", 0.0))
     figures = {
         "object": args.object,
         "unet": {
-            "widths": stage2.unet_widths,
-            "stem_stride": stage2.unet_stem_stride,
+            "widths": stage2.unet.widths,
+            "stem_stride": stage2.unet.stem_stride,
             "steps": stage2.steps,
-            "dtype": stage2.unet_dtype,
+            "dtype": stage2.unet.dtype,
         },
         "seed": config.seed,
         "sets": {},

@@ -15,7 +15,7 @@ full-resolution bfloat16 step costs well under the float32 one. Prints figures; 
 
 JSON figures: ``batch``, ``crop``, ``ms_per_step`` (per U-Net and precision: the median over the
 rounds), ``rounds_ms`` (each round's), ``cpu_flags``, ``native_bfloat16`` and ``profile_choice``
-(the full profile's ``resolution``, ``unet_widths`` and ``unet_dtype`` here).
+(the full profile's ``variant``, ``unet_widths`` and ``unet_dtype`` here).
 """
 
 import argparse
@@ -26,13 +26,13 @@ import time
 import torch
 
 from benchmarks.common import add_json_option, save_json
-from nerffeat_lite.config import full_resolution_stage2, full_stage2
-from nerffeat_lite.stage2.train import Stage2Config, make_unet
+from nerffeat_lite.config import full_stage2, full_stage2_variant
+from nerffeat_lite.stage2.train import make_unet
 from nerffeat_lite.stage2.unet import UNet, native_bfloat16
 
 BATCH, CROP = 8, 64
-HALF = Stage2Config()  # the defaults: the half-resolution U-Net
-FULL = full_resolution_stage2()  # the bfloat16 branch of `full_stage2`
+HALF = full_stage2("half-resolution")
+FULL = full_stage2("full-resolution")
 
 
 def step_ms(net: UNet, optimizer: torch.optim.Optimizer, images: torch.Tensor, steps: int) -> float:
@@ -64,8 +64,11 @@ def main() -> None:
     runs = {}
     for name, settings in (("full", FULL), ("half", HALF)):
         for dtype in ("bfloat16", "float32"):
-            net = make_unet(dataclasses.replace(settings, unet_dtype=dtype), settings.feature_dim)
-            label = f"{name} resolution {settings.unet_widths}, {dtype}"
+            net = make_unet(
+                dataclasses.replace(settings, unet=dataclasses.replace(settings.unet, dtype=dtype)),
+                settings.feature_dim,
+            )
+            label = f"{name} resolution {settings.unet.widths}, {dtype}"
             runs[label] = (net, torch.optim.Adam(net.parameters(), lr=1e-3), [])
     for _ in range(args.rounds):
         for net, optimizer, times in runs.values():
@@ -81,11 +84,11 @@ def main() -> None:
         "AMX tiles": torch.cpu._is_amx_tile_supported(),
     }
     print("CPU flags:", ", ".join(f"{k} {'yes' if v else 'no'}" for k, v in flags.items()))
-    chosen = full_stage2()
-    resolution = "full" if chosen.unet_stem_stride == 1 else "half"
+    variant = full_stage2_variant()
+    chosen = full_stage2(variant)
     print(
         f"native bfloat16: {'yes' if native_bfloat16() else 'no'}; the full profile trains the "
-        f"{resolution}-resolution U-Net {chosen.unet_widths} in {chosen.unet_dtype}"
+        f"{variant} U-Net {chosen.unet.widths} in {chosen.unet.dtype}"
     )
     figures = {
         "batch": BATCH,
@@ -95,9 +98,9 @@ def main() -> None:
         "cpu_flags": flags,
         "native_bfloat16": native_bfloat16(),
         "profile_choice": {
-            "resolution": resolution,
-            "unet_widths": chosen.unet_widths,
-            "unet_dtype": chosen.unet_dtype,
+            "variant": variant,
+            "unet_widths": chosen.unet.widths,
+            "unet_dtype": chosen.unet.dtype,
         },
     }
     save_json("speed.unet_dtype", figures, args)

@@ -2,7 +2,7 @@
 
 Usage: .venv/bin/python -m benchmarks.targets.stage2 [--object gadget] [--steps N] [--threads N]
        [--seed S] [--cnn-from OBJECT] [--set NAME=VALUE ...] [--json PATH]
-       (--set takes a Stage2Config field, e.g. --set "unet_widths=(16, 32, 64, 128)")
+       (--set takes a Stage2Config field, e.g. --set "unet.widths=(16, 32, 64, 128)")
 
 Fits (or loads from the cache) the full-profile stage 1 of the object, then trains stage 2 on its
 60 training views and reports, on the clean test views with their random backgrounds: the
@@ -43,9 +43,10 @@ from nerffeat_lite.config import preset
 from nerffeat_lite.evaluation.metrics import symmetry_transforms
 from nerffeat_lite.stage1.artifacts import stage1_cache_path, stage1_model
 from nerffeat_lite.stage2.artifacts import save_stage2, stage2_cache_path, stage2_model
+from nerffeat_lite.stage2.config import Stage2Config
 from nerffeat_lite.stage2.evaluate import evaluate_stage2, feature_cloud
 from nerffeat_lite.stage2.surface import surface_maps
-from nerffeat_lite.stage2.train import Stage2Config, fit_stage2, untrained_stage2
+from nerffeat_lite.stage2.train import fit_stage2, untrained_stage2
 from nerffeat_lite.views import load_views
 
 TARGETS = {"correspondence_accuracy": 0.80, "mask_iou": 0.95, "seconds": 180.0}

@@ -32,12 +32,12 @@ from nerffeat_lite.stage1.train import (
     make_optimizer,
     stage1_loss,
 )
+from nerffeat_lite.stage2.config import Stage2Config
 from nerffeat_lite.stage2.infonce import info_nce
 from nerffeat_lite.stage2.mask_loss import mask_loss
 from nerffeat_lite.stage2.prefetch import batch_stream
 from nerffeat_lite.stage2.surface import SurfaceMaps
 from nerffeat_lite.stage2.train import (
-    Stage2Config,
     Stage2Model,
     TrainingBatches,
     cnn_outputs_at,

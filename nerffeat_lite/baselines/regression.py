@@ -30,11 +30,11 @@ from nerffeat_lite.inference.cloud_frame import object_points
 from nerffeat_lite.inference.config import InferenceConfig
 from nerffeat_lite.inference.estimator import PoseEstimator
 from nerffeat_lite.stage1.train import Stage1Model
+from nerffeat_lite.stage2.config import Stage2Config
 from nerffeat_lite.stage2.mask_loss import mask_loss
 from nerffeat_lite.stage2.prefetch import batch_stream
 from nerffeat_lite.stage2.surface import SurfaceMaps, surface_maps
 from nerffeat_lite.stage2.train import (
-    Stage2Config,
     TrainingBatches,
     cnn_outputs_at,
     make_unet,

@@ -12,8 +12,9 @@ Every problem with an input file raises :class:`BopError`, whose message is one 
 from .errors import BopError
 from .images import load_depth, load_mask, load_rgb
 from .models import ModelInfo, load_model_points, load_models_info
-from .reader import KINDS, BopDataset, BopFrame, validate
+from .reader import KINDS, BopDataset, BopFrame
 from .results import HEADER, PoseEstimate, read_results_csv, write_results_csv
+from .validation import validate
 
 __all__ = [
     "HEADER",

@@ -1,4 +1,4 @@
-"""Reading a split of a BOP dataset into frames, and checking its images up front.
+"""Reading a split of a BOP dataset into frames: cameras, poses and image paths.
 
 A split (``<root>/train`` or ``<root>/test``) holds scene folders named by 6-digit ids::
 
@@ -13,9 +13,10 @@ A split (``<root>/train`` or ``<root>/test``) holds scene folders named by 6-dig
 With ground truth (fitting, evaluation) a frame is one ground-truth instance of an object in an
 image; without it (prediction) a frame is one image and ``scene_gt*.json`` are never opened.
 
-The loaders (:func:`load_rgb`, :func:`load_mask`, :func:`load_depth`) and the evaluation-only model
-readers (:func:`load_models_info`, :func:`load_model_points`) are re-exported here from
-:mod:`.images` and :mod:`.models`.
+Only the JSON files are parsed and file existence checked; :func:`.validation.validate` decodes
+the images up front. The loaders (:func:`load_rgb`, :func:`load_mask`, :func:`load_depth`) and the
+evaluation-only model readers (:func:`load_models_info`, :func:`load_model_points`) are
+re-exported here from :mod:`.images` and :mod:`.models`.
 """
 
 from __future__ import annotations
@@ -23,7 +24,6 @@ from __future__ import annotations
 import operator
 import os
 from collections.abc import Iterable, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,7 +45,6 @@ __all__ = [
     "load_model_points",
     "load_models_info",
     "load_rgb",
-    "validate",
 ]
 
 #: The image kinds a frame can point to, named after their folders.
@@ -289,8 +288,8 @@ class BopDataset:
         ``scene_gt_info.json`` when that file exists). Without: one frame per image of
         ``scene_camera.json``, with ``obj_id`` as given and no pose or masks.
 
-        Only the JSON files are parsed and file existence checked; :func:`validate` decodes the
-        images.
+        Only the JSON files are parsed and file existence checked;
+        :func:`.validation.validate` decodes the images.
 
         Args:
             obj_id: Keep only this object (with ground truth), or the object id to put in every
@@ -405,74 +404,3 @@ def _image_fields(
         "rgb_path": files.rgb(im_id),
         "depth_path": files.find("depth", f"{im_id:06d}.png"),
     }
-
-
-def _frame_path(frame: BopFrame, kind: str) -> Path:
-    """Return the ``kind`` file of ``frame``, raising BopError when the frame has none."""
-    path = getattr(frame, f"{kind}_path")
-    if path is None:
-        where = f"image {frame.im_id}"
-        if frame.gt_index is not None:
-            where += f", instance {frame.gt_index}"
-        raise BopError(frame.rgb_path.parent.parent / kind, f"no {kind} file for {where}")
-    return path
-
-
-def _check_image(frames: Sequence[BopFrame], require: Sequence[str] | None) -> None:
-    """Decode the required files of the frames of one image; check their sizes agree."""
-    first = frames[0]
-    kinds = _required(require, first.gt_index is not None)
-    sizes = []  # (path, (height, width)) of every decoded file
-    if "rgb" in kinds:
-        sizes.append((first.rgb_path, load_rgb(first.rgb_path).shape[:2]))
-    if "depth" in kinds:
-        path = _frame_path(first, "depth")
-        sizes.append((path, load_depth(path, first.depth_scale).shape))
-    for frame in frames:
-        frame_kinds = _required(require, frame.gt_index is not None)
-        for kind in (kind for kind in _MASK_KINDS if kind in frame_kinds):
-            path = _frame_path(frame, kind)
-            sizes.append((path, load_mask(path).shape))
-    for path, size in sizes[1:]:
-        if size != sizes[0][1]:
-            raise BopError(
-                path,
-                f"image is {size[0]}x{size[1]} (height x width) but {sizes[0][0]} is "
-                f"{sizes[0][1][0]}x{sizes[0][1][1]}",
-            )
-
-
-def validate(frames: Sequence[BopFrame], require: Sequence[str] | None = None) -> None:
-    """Decode every required image of ``frames`` up front and check that sizes agree.
-
-    Each distinct image is decoded once (in parallel threads; OpenCV releases the GIL), then its
-    masks. Decoding is the whole cost, a few milliseconds per 640x480 PNG, so a thousand frames
-    take seconds.
-
-    Args:
-        frames: Frames from :meth:`BopDataset.frames`.
-        require: Image kinds to check (of :data:`KINDS`); None as in :meth:`BopDataset.frames`
-            (rgb and mask_visib for frames with ground truth, rgb for frames without).
-
-    Raises:
-        BopError: For the first bad file in frame order: missing, truncated or undecodable,
-            a mask not 0/255 single-channel or a depth not uint16, or a mask or depth whose
-            height and width differ from the rgb image's.
-        TypeError: If an item of ``frames`` is not a :class:`BopFrame`.
-        ValueError: For an unknown kind in ``require``.
-    """
-    groups: dict[Path, list[BopFrame]] = {}
-    for frame in frames:
-        if not isinstance(frame, BopFrame):
-            raise TypeError(f"frames must hold BopFrame items, got {type(frame).__name__}")
-        _required(require, frame.gt_index is not None)
-        groups.setdefault(frame.rgb_path, []).append(frame)
-    workers = min(8, os.cpu_count() or 1)
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(_check_image, group, require) for group in groups.values()]
-        try:
-            for future in futures:
-                future.result()
-        except BaseException:
-            pool.shutdown(cancel_futures=True)
-            raise

@@ -1,8 +1,9 @@
-"""Pose-error metrics of the BOP benchmark: ADD, ADD-S, MSSD, MSPD, and their recalls.
+"""Pose-error metrics of the BOP benchmark: ADD, ADD-S, MSSD and MSPD of one estimate.
 
 Evaluation only: these functions read the CAD model points and the symmetries of
 ``models_info.json`` (:mod:`nerffeat_lite.bop.models`), which fitting and prediction never see.
-All poses are model-to-camera, ``x_cam = R x_model + t``, translations and points in mm.
+All poses are model-to-camera, ``x_cam = R x_model + t``, translations and points in mm. Their
+recalls and average recalls are in :mod:`nerffeat_lite.evaluation.recall`.
 
 The definitions follow the BOP toolkit (Hodan et al., ECCV 2018 / BOP challenge 2019):
 
@@ -13,19 +14,11 @@ The definitions follow the BOP toolkit (Hodan et al., ECCV 2018 / BOP challenge 
 - MSSD: ``min_S max_p |(R_e p + t_e) - (R_g (R_s p + t_s) + t_g)|`` over the symmetry
   transformations ``S = (R_s, t_s)`` of :func:`symmetry_transforms`, in mm.
 - MSPD: the same with the points projected by ``K`` (pixels, no lens distortion).
-- An error counts as correct when it is strictly below the threshold. ADD, ADD-S and MSSD are
-  divided by the object diameter first, MSPD is multiplied by ``640 / image_width``; the average
-  recall (AR) of MSSD is the mean recall over the thresholds 0.05, 0.10, ..., 0.50 (fractions of
-  the diameter), that of MSPD over 5, 10, ..., 50 px (for a 640 px wide image).
-
-BOP's headline AR is the mean of AR_VSD, AR_MSSD and AR_MSPD; VSD needs a depth renderer and is not
-computed here, so :func:`summarise`'s ``ar`` averages only AR_MSSD and AR_MSPD.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,35 +28,14 @@ from scipy.spatial import cKDTree
 from nerffeat_lite.bop.models import ModelInfo
 
 __all__ = [
-    "ADD_THRESHOLD",
-    "MSPD_THRESHOLDS_PX",
-    "MSSD_THRESHOLDS",
     "PoseErrors",
     "add",
     "adds",
-    "average_recall_mspd",
-    "average_recall_mssd",
     "mspd",
     "mssd",
     "pose_errors",
-    "recall_at",
-    "summarise",
     "symmetry_transforms",
 ]
-
-#: ADD and ADD-S are correct below this fraction of the object diameter.
-ADD_THRESHOLD = 0.1
-
-#: MSSD thresholds, fractions of the object diameter (BOP19: ``arange(0.05, 0.51, 0.05)``).
-MSSD_THRESHOLDS = np.arange(0.05, 0.51, 0.05)
-MSSD_THRESHOLDS.setflags(write=False)
-
-#: MSPD thresholds in pixels for a 640 px wide image (BOP19: ``arange(5, 51, 5)``).
-MSPD_THRESHOLDS_PX = np.arange(5, 51, 5).astype(np.float64)
-MSPD_THRESHOLDS_PX.setflags(write=False)
-
-#: The image width MSPD thresholds are given for; other widths scale them by ``width / 640``.
-_REFERENCE_WIDTH = 640.0
 
 #: Largest number of points times symmetries transformed at once by MSSD and MSPD.
 _CHUNK_ELEMENTS = 1 << 20
@@ -99,14 +71,6 @@ def _symmetries(symmetries: ArrayLike) -> np.ndarray:
     if array.ndim != 3 or array.shape[1:] != (4, 4) or array.shape[0] == 0:
         raise ValueError(f"symmetries must have shape (S, 4, 4) with S >= 1, got {array.shape}")
     return array
-
-
-def _positive(value: float, name: str) -> float:
-    """``value`` as a float if finite and positive, else ValueError naming ``name``."""
-    value = float(value)
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be finite and positive, got {value!r}")
-    return value
 
 
 def _pose(R: ArrayLike, t: ArrayLike, suffix: str) -> tuple[np.ndarray, np.ndarray]:
@@ -336,69 +300,6 @@ def mspd(
     return float(_max_distances_per_symmetry(R_gt, t_gt, points, symmetries, estimate, K).min())
 
 
-def recall_at(errors: ArrayLike, thresholds: ArrayLike) -> np.ndarray:
-    """Fraction of errors strictly below each threshold (BOP counts ``error < threshold``).
-
-    Args:
-        errors: (M,) errors, M >= 1; ``inf`` stands for a missing estimate (never correct).
-        thresholds: (T,) thresholds in the errors' unit.
-
-    Returns:
-        (T,) float64 recalls in [0, 1].
-
-    Raises:
-        ValueError: If ``errors`` is not a non-empty 1-D array, contains NaN, or ``thresholds``
-            is not 1-D.
-    """
-    errors = np.asarray(errors, dtype=np.float64)
-    thresholds = np.asarray(thresholds, dtype=np.float64)
-    if errors.ndim != 1 or errors.size == 0:
-        raise ValueError(f"errors must have shape (M,) with M >= 1, got {errors.shape}")
-    if np.isnan(errors).any():
-        raise ValueError("errors must not contain NaN")
-    if thresholds.ndim != 1:
-        raise ValueError(f"thresholds must have shape (T,), got {thresholds.shape}")
-    return (errors[None, :] < thresholds[:, None]).mean(axis=1)
-
-
-def average_recall_mssd(errors_mm: ArrayLike, diameter: float) -> float:
-    """AR_MSSD: mean recall of ``error / diameter`` over :data:`MSSD_THRESHOLDS`.
-
-    Args:
-        errors_mm: (M,) MSSD errors, mm (``inf`` for a missing estimate).
-        diameter: The object diameter, mm.
-
-    Returns:
-        The average recall in [0, 1].
-
-    Raises:
-        ValueError: If ``diameter`` is not positive, or ``errors_mm`` as in :func:`recall_at`.
-    """
-    diameter = _positive(diameter, "diameter")
-    errors = np.asarray(errors_mm, dtype=np.float64) / diameter
-    return float(recall_at(errors, MSSD_THRESHOLDS).mean())
-
-
-def average_recall_mspd(errors_px: ArrayLike, image_width: float) -> float:
-    """AR_MSPD: mean recall of ``error * 640 / image_width`` over :data:`MSPD_THRESHOLDS_PX`.
-
-    Equivalently, the thresholds are ``r * (5, 10, ..., 50)`` px with ``r = image_width / 640``.
-
-    Args:
-        errors_px: (M,) MSPD errors, pixels (``inf`` for a missing estimate).
-        image_width: Width of the evaluated images, pixels.
-
-    Returns:
-        The average recall in [0, 1].
-
-    Raises:
-        ValueError: If ``image_width`` is not positive, or ``errors_px`` as in :func:`recall_at`.
-    """
-    image_width = _positive(image_width, "image_width")
-    errors = np.asarray(errors_px, dtype=np.float64) * (_REFERENCE_WIDTH / image_width)
-    return float(recall_at(errors, MSPD_THRESHOLDS_PX).mean())
-
-
 @dataclass(frozen=True)
 class PoseErrors:
     """The four errors of one pose estimate against its ground truth.
@@ -459,43 +360,3 @@ def pose_errors(
         mssd=mssd(R_est, t_est, R_gt, t_gt, points, symmetries),
         mspd=mspd(R_est, t_est, R_gt, t_gt, points, K, symmetries),
     )
-
-
-def summarise(
-    errors: Sequence[PoseErrors], diameter: float, image_width: float
-) -> dict[str, float | int]:
-    """Recalls and average recalls of one object's estimates (one per image).
-
-    Args:
-        errors: One :class:`PoseErrors` per ground-truth instance, at least one
-            (:meth:`PoseErrors.missing` for an instance without an estimate).
-        diameter: The object diameter, mm.
-        image_width: Width of the images, pixels.
-
-    Returns:
-        ``add_recall`` and ``adds_recall`` (fraction with ADD / ADD-S < 0.1 diameter),
-        ``ar_mssd``, ``ar_mspd``, ``ar`` (their mean; BOP's AR also averages in AR_VSD, which is
-        not computed here, so ``ar`` is not comparable with published BOP scores) and ``count``.
-
-    Raises:
-        ValueError: If ``errors`` is empty or holds NaN, or ``diameter`` or ``image_width`` is not
-            positive.
-    """
-    errors = list(errors)
-    if not errors:
-        raise ValueError("errors must hold at least one PoseErrors")
-    diameter = _positive(diameter, "diameter")
-    table = {
-        name: np.array([getattr(e, name) for e in errors], dtype=np.float64)
-        for name in ("add", "adds", "mssd", "mspd")
-    }
-    ar_mssd = average_recall_mssd(table["mssd"], diameter)
-    ar_mspd = average_recall_mspd(table["mspd"], image_width)
-    return {
-        "add_recall": float(recall_at(table["add"] / diameter, [ADD_THRESHOLD])[0]),
-        "adds_recall": float(recall_at(table["adds"] / diameter, [ADD_THRESHOLD])[0]),
-        "ar_mssd": ar_mssd,
-        "ar_mspd": ar_mspd,
-        "ar": (ar_mssd + ar_mspd) / 2.0,
-        "count": len(errors),
-    }

@@ -25,7 +25,8 @@ from nerffeat_lite.bop import (
     load_models_info,
     load_rgb,
 )
-from nerffeat_lite.evaluation.metrics import PoseErrors, pose_errors, summarise, symmetry_transforms
+from nerffeat_lite.evaluation.metrics import PoseErrors, pose_errors, symmetry_transforms
+from nerffeat_lite.evaluation.recall import summarise
 from nerffeat_lite.inference.prediction import PosePrediction
 
 __all__ = ["CLEAN_VISIBILITY", "PoseEvaluation", "evaluate_depth_correction", "evaluate_poses"]
@@ -58,7 +59,7 @@ class PoseEvaluation:
         frames: the test frames, in order.
         predictions: one `PosePrediction` per frame.
         errors: one `PoseErrors` per frame (`PoseErrors.missing` where no pose was found).
-        summary: ``{"clean": ..., "occluded": ..., "all": ...}``, each `metrics.summarise`'s dict
+        summary: ``{"clean": ..., "occluded": ..., "all": ...}``, each `recall.summarise`'s dict
             (``add_recall``, ``adds_recall``, ``ar_mssd``, ``ar_mspd``, ``ar``, ``count``); a
             part without images is left out.
     """

@@ -26,7 +26,8 @@ from nerffeat_lite.bop import (
     load_rgb,
     read_results_csv,
 )
-from nerffeat_lite.evaluation.metrics import PoseErrors, pose_errors, summarise, symmetry_transforms
+from nerffeat_lite.evaluation.metrics import PoseErrors, pose_errors, symmetry_transforms
+from nerffeat_lite.evaluation.recall import summarise
 
 __all__ = ["CLEAN_VISIB_FRACT", "ObjectScores", "format_table", "score_results"]
 
@@ -41,7 +42,7 @@ class ObjectScores:
     Attributes:
         obj_id: the object.
         rows: ``("clean" | "occluded" | "all", summary)`` pairs, each summary
-            `nerffeat_lite.evaluation.metrics.summarise`'s dict (clean and occluded only when
+            `nerffeat_lite.evaluation.recall.summarise`'s dict (clean and occluded only when
             every instance has a ``visib_fract``).
         note: a one-line description (instances, diameter, image width, the split used).
     """

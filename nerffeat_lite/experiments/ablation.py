@@ -64,28 +64,22 @@ class AblationRow:
             baseline, `nerffeat_lite.baselines.regression`).
         train_views: number of training views, evenly spaced over the split and always including
             the anchor (the first); None uses all.
-        masks: ``"gt"`` or a segmentation error of `nerffeat_lite.experiments.mask_errors`, applied
-        to every
-            training mask (stage 1 and stage 2).
+        masks: ``"gt"`` or a segmentation error of `nerffeat_lite.experiments.mask_errors`,
+            applied to every training mask (stage 1 and stage 2).
         mask_radius: the error's radius in pixels of the full image.
         batch_images: stage-2 images per step; None keeps the profile's.
         steps: stage-2 training steps, NeRF-Feat's or the regression baseline's (a comparison
             gives both the same); None keeps the profile's. A NeRF-Feat row that changes only
             this trains and caches its stage 2 as the pipeline does (`stage2_model`).
-        cnn_from: another object whose pipeline U-Net (this profile's stage 2, cached by
-            `stage2_model`) starts this row's U-Net instead of random weights
-            (`nerffeat_lite.stage2.train.fit_stage2`'s ``initial_cnn``); None trains from scratch,
-            as
-            the pipeline.
+        cnn_from: another object whose cached pipeline U-Net starts this row's U-Net
+            (`fit_stage2`'s ``initial_cnn``); None starts from random weights, as the pipeline.
         stages: 2 (geometry first, then features with it frozen: the pipeline) or 1 (all
             trained together from scratch, `nerffeat_lite.baselines.one_stage`).
         candidates: inference only, cloud points paired with each pixel
-            (`nerffeat_lite.inference.config.MatchingConfig.candidates`; 1: the paper's naive
-            PnP).
+            (`MatchingConfig.candidates`; 1: the paper's naive PnP).
         pnp_iterations: inference only, most RANSAC iterations; None keeps the profile's.
         cloud_symmetry: inference only, whether a symmetry found in the feature cloud is used
-            (`nerffeat_lite.inference.config.SymmetryConfig.search`; False: the paper's
-            pipeline).
+            (`SymmetryConfig.search`; False: the paper's pipeline).
     """
 
     object: str = "gadget"
@@ -302,7 +296,7 @@ def run_row(row: AblationRow, config: SeriesConfig, progress: bool = True) -> di
         {part: summary}}, "consistency": {"identity", "any", "single"}}``: the variants ``rgb``
         (predicted mask), ``rgb_gt_mask`` (the dataset's visible mask) and ``rgbd`` (``rgb``'s
         poses corrected with the sensor depth), parts ``clean``, ``occluded`` and ``all``, each
-        `nerffeat_lite.evaluation.metrics.summarise`'s dict; ``consistency`` is the mean over the
+        `nerffeat_lite.evaluation.recall.summarise`'s dict; ``consistency`` is the mean over the
         clean
         views of `nerffeat_lite.evaluation.symmetry_bias.symmetry_consistency` (RGB).
     """

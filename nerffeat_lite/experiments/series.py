@@ -27,7 +27,7 @@ from nbclient import NotebookClient
 from nbclient.exceptions import CellExecutionError
 from tqdm.auto import tqdm
 
-from nerffeat_lite.config import PROFILE_ENV, PROFILES
+from nerffeat_lite.config import PROFILE_ENV, PROFILES, preset
 from nerffeat_lite.experiments.report import OUTPUT_ENV
 
 __all__ = ["execute_notebook", "main", "series_notebooks"]
@@ -124,6 +124,8 @@ def main(argv: list[str] | None = None) -> int:
     (out / "notebooks").mkdir(parents=True, exist_ok=True)
     os.environ[PROFILE_ENV] = args.profile
     os.environ[OUTPUT_ENV] = str(out)
+    variant = preset(args.profile).stage2_variant
+    print(f"profile {args.profile}" + (f", stage 2 {variant}" if variant else ""), file=sys.stderr)
 
     seconds: dict[str, float] = {}
     failed: list[str] = []

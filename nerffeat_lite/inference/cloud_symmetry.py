@@ -50,16 +50,18 @@ class SymmetrySearch:
     """Settings of `find_cloud_symmetry` (see the module docstring for each step).
 
     Attributes:
-        far: least twin distance, a fraction of the cloud's largest extent.
-        keep: fraction of the twin pairs kept for the axis.
-        step_deg: angle step of the scored rotations, degrees (divides 360).
-        reach_spacings: ``reach`` in median nearest-neighbour distances of the cloud.
-        agree: least feature cosine for a moved point to count as landing on itself.
-        accept: least chance-corrected score of a symmetric rotation; it lies below the trained
-            objects' true turns and above their other angles (see docs/decisions.md).
-        chance_pairs: random partners per searched point for the chance level.
-        orbit: rotations sampled for a continuous symmetry (the identity included).
-        max_points: most cloud points searched (the twins' cost grows with their square).
+        far: least twin distance, a fraction of the cloud's largest extent (default 0.3).
+        keep: fraction of the twin pairs kept for the axis (default 0.5).
+        step_deg: angle step of the scored rotations, degrees, dividing 360 (default 5).
+        reach_spacings: ``reach`` in median nearest-neighbour distances of the cloud (1.5).
+        agree: least feature cosine for a moved point to count as landing on itself (0.9).
+        accept: least chance-corrected score of a symmetric rotation (default 0.25); it lies
+            below the trained objects' true turns and above their other angles (see
+            docs/decisions.md).
+        chance_pairs: random partners per searched point for the chance level (default 64).
+        orbit: rotations sampled for a continuous symmetry, the identity included (default 72).
+        max_points: most cloud points searched (default 2000; the twins' cost grows with their
+            square).
     """
 
     far: float = 0.3

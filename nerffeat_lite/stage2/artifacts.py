@@ -7,7 +7,6 @@ of this module (stage 2 and everything it imports).
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 from pathlib import Path
@@ -21,23 +20,22 @@ from nerffeat_lite.checkpoints import (
     save_checkpoint,
 )
 from nerffeat_lite.fields.siren import SirenField
+from nerffeat_lite.settings import from_plain, to_plain
 from nerffeat_lite.stage1.artifacts import load_stage1, save_stage1, stage1_cache_path, stage1_model
 from nerffeat_lite.stage1.train import Stage1Config, Stage1Model
-from nerffeat_lite.stage2.train import Stage2Config, Stage2Model, fit_stage2
+from nerffeat_lite.stage2.config import Stage2Config
+from nerffeat_lite.stage2.train import Stage2Model, fit_stage2
 from nerffeat_lite.stage2.unet import UNet, runnable_dtype
 from nerffeat_lite.views import load_views
 
 __all__ = ["load_stage2", "save_stage2", "stage2_cache_path", "stage2_model"]
 
 
-def _plain(config: Stage2Config) -> dict:
-    data = dataclasses.asdict(config)
-    data["unet_widths"] = list(config.unet_widths)
-    data["augment"] = {
-        key: list(value) if isinstance(value, tuple) else value
-        for key, value in data["augment"].items()
-    }
-    return data
+def _written_config(config: dict, cnn_config: dict) -> Stage2Config:
+    """The settings of a checkpoint; the U-Net options its settings lack (written before the
+    options existed) are the ones its network was built with."""
+    unet = {"norm": cnn_config["norm"], "upsample": cnn_config["upsample"], **config["unet"]}
+    return from_plain(Stage2Config, {**config, "unet": unet}, "stage-2 settings")
 
 
 def save_stage2(model: Stage2Model, path: str | Path, stage1_path: str | Path) -> None:
@@ -51,7 +49,7 @@ def save_stage2(model: Stage2Model, path: str | Path, stage1_path: str | Path) -
         {
             "kind": "stage2",
             "stage1_path": str(stage1_path.resolve()),
-            "config": _plain(model.config),
+            "config": to_plain(model.config),
             "feature_field_config": model.feature_field.config(),
             "feature_field_state": model.feature_field.state_dict(),
             "cnn_config": model.cnn.config(),
@@ -80,8 +78,7 @@ def load_stage2(path: str | Path, stage1: Stage1Model | None = None) -> Stage2Mo
         cnn_config = dict(payload["cnn_config"])
         cnn_config.setdefault("norm", "group")  # written before the option: GroupNorm
         cnn_config.setdefault("upsample", "bilinear")  # likewise
-        written = {"unet_norm": cnn_config["norm"], "unet_upsample": cnn_config["upsample"]}
-        config = Stage2Config(**{**written, **payload["config"]})
+        config = _written_config(payload["config"], cnn_config)
         feature_field = SirenField(**payload["feature_field_config"])
         feature_field.load_state_dict(payload["feature_field_state"])
         cnn_config["compute_dtype"] = runnable_dtype(cnn_config.get("compute_dtype", "float32"))
@@ -98,7 +95,7 @@ def stage2_cache_path(
     payload = json.dumps(
         {
             "stage1": stage1_cache_path(root, obj_id, stage1, seed).stem,
-            "config": _plain(config),
+            "config": to_plain(config),
             "seed": seed,
             "code": code_version(__name__),
         },

@@ -26,16 +26,16 @@ from tqdm.auto import tqdm
 
 from nerffeat_lite.fields.siren import SirenField
 from nerffeat_lite.stage1.train import Stage1Model
-from nerffeat_lite.stage2.augment import AugmentConfig, AugmentedBatch, Augmenter, background_bank
+from nerffeat_lite.stage2.augment import AugmentedBatch, Augmenter, background_bank
+from nerffeat_lite.stage2.config import Stage2Config
 from nerffeat_lite.stage2.infonce import info_nce
 from nerffeat_lite.stage2.mask_loss import mask_loss
 from nerffeat_lite.stage2.prefetch import batch_stream
 from nerffeat_lite.stage2.surface import SurfaceMaps, surface_maps
-from nerffeat_lite.stage2.unet import COMPUTE_DTYPES, NORMS, UPSAMPLINGS, UNet, native_bfloat16
+from nerffeat_lite.stage2.unet import UNet
 from nerffeat_lite.views import PosedViews
 
 __all__ = [
-    "Stage2Config",
     "Stage2Model",
     "TrainingBatch",
     "TrainingBatches",
@@ -48,187 +48,6 @@ __all__ = [
     "train_steps",
     "untrained_stage2",
 ]
-
-
-@dataclass(frozen=True)
-class Stage2Config:
-    """Stage-2 settings (presets in `nerffeat_lite.config`).
-
-    Attributes:
-        crop_size: side of the square crops the CNN sees, pixels.
-        steps: optimisation steps (the schedules follow them, so runs are reproducible). With
-            BatchNorm (``unet_norm``), `benchmarks/stage2.py --steps N` on the gadget: 1700
-            steps reached accuracy / IoU 0.844 / 0.857 in 178.1 s of training, 2000 steps
-            0.871 / 0.861 (in 229.6 s on a busier machine). 1600 steps meet the accuracy
-            target and took 123-191 s of training on 2 shared AMD EPYC cores (within the
-            3-minute target except in the machine's slow phases).
-        max_seconds: generous safety cap on wall time (training stops early past it).
-        batch_images: training views per step (the paper: 16 images of the same object; 8 here
-            buys twice the steps in the same CPU time).
-        positives_per_image: masked pixels per image (the paper: 1024).
-        negatives: surface points per step, drawn from all training views and shared by the
-            batch's images (the paper draws 1024 per image; sharing costs ``batch_images`` times
-            fewer feature-field evaluations for the same number of negatives per pixel).
-        feature_dim: feature size (the paper: 12).
-        unet_widths: U-Net channels per level, finest first. The finest level feeds the head
-            its 12 features and mask logit, so its width is the bottleneck: after 1000 steps
-            (`benchmarks/stage2.py --steps 1000 --set unet_widths=...`, one run each) held-out
-            accuracy / IoU were 0.36 / 0.65 with (16, 32, 64), 0.54 / 0.72 with (32, 32, 64),
-            0.54 / 0.75 with (48, 32, 64) and 0.49 / 0.71 with (32, 64, 128). Run in pairs,
-            (48, 32, 64) took 1.35 times as long as (32, 32, 64) beside it, and (32, 64, 128)
-            1.6 times (16, 32, 64); notebook 03's 2000 steps took 259 s with (32, 32, 64) against
-            207 s with (16, 32, 64) the session before. At 1600 steps with 2.5-crop-wide
-            backgrounds (`benchmarks/stage2.py [--seed S] [--object O] --set ...`, one run
-            each), (32, 32, 64) with a 256-wide feature field reached 0.873 / 0.892 on the
-            gadget (seed 0; 106 s), 0.863 / 0.896 (seed 1) and, on the brick, accuracy up to
-            symmetry 0.361 with IoU 0.954 (119 s); (40, 40, 64) with a 128-wide field 0.908 /
-            0.911 (124 s), 0.890 / 0.893 (146 s) and 0.438 / 0.961 (145 s); (48, 48, 64) 0.902 /
-            0.914 (158 s; 0.919 / 0.903 with the 128-wide field), (32, 48, 96) 0.892 / 0.910
-            (121 s) and a fourth level, (40, 40, 64, 128), 0.868 / 0.906 and 0.385 / 0.950. A
-            U-Net forward + backward pass (batch 8, 64 px, one thread) took 59 ms with (32, 32,
-            64), 85 ms with (40, 40, 64) and 112 ms with (48, 48, 64) (scratch timing, three
-            rounds); a whole step in one thread, batches made in the loop as in notebook 05's
-            workers, 108-126 ms with the old defaults against 112-123 ms (three alternating
-            rounds of 100 steps).
-        unet_stem_stride: the U-Net's input stride (`nerffeat_lite.stage2.unet.UNet`): 2 runs it at
-            half resolution, about twice as fast per step on 2 cores; in the same time, 2000 such
-            steps reached correspondence accuracy 0.65 on the gadget against 0.36 for 1000
-            full-resolution steps (`benchmarks/stage2.py`).
-        unet_dtype: the U-Net's compute precision (`nerffeat_lite.stage2.unet.UNet`): ``"auto"``
-        (the
-            default) becomes ``"bfloat16"`` where the CPU computes it in hardware and
-            ``"float32"`` elsewhere (`nerffeat_lite.stage2.unet.native_bfloat16`), so the
-            configuration
-            records what was trained. On a Xeon with AMX bfloat16 measured as good and faster on
-            the gadget (`benchmarks/stage2.py --steps 1000 --set unet_dtype=...`, the two run
-            side by side): accuracy / IoU 0.610 / 0.769 vs 0.599 / 0.760 for float32, 1000 steps
-            in 161.5 vs 195.2 s. On an AVX2-only AMD EPYC a U-Net step took 14 times as long in
-            bfloat16 as in float32.
-        unet_norm: the U-Net's normalisation (`nerffeat_lite.stage2.unet.UNet`), ``"batch"`` or
-            ``"group"``. On the gadget, 2000 steps (`benchmarks/stage2.py --set
-            unet_norm=...`): BatchNorm reached correspondence accuracy 0.871 and mask IoU 0.861
-            against 0.785 / 0.794 for GroupNorm (notebook 03's earlier clean run), its steps
-            about 5 % slower (a U-Net forward + backward 64-69 vs 60-65 ms, side by side).
-        unet_upsample: how the U-Net's decoder doubles its maps (`nerffeat_lite.stage2.unet.UNet`):
-            ``"nearest"`` or ``"bilinear"``. Nearest is as good and cheaper. On a Xeon with AMX,
-            full profile, gadget (`benchmarks/stage2.py --seed S --set "unet_upsample='...'"`),
-            seeds 0 / 1 / 2: accuracy 0.903 / 0.896 / 0.909 and mask IoU 0.960 / 0.958 / 0.956
-            against bilinear's 0.905 / 0.882 / 0.916 and 0.961 / 0.955 / 0.957; ADD clean /
-            occluded with the mask head's masks (`benchmarks/inference_variants.py --seed S
-            --variant ""`) 0.97-0.95-0.97 / 0.85-0.85-0.80 against 0.97-0.93-1.00 /
-            0.80-0.85-0.85. Seed 0 run after bilinear on the same machine: 170.9 against 184.2 s
-            of stage 2; a whole step on batches made beforehand 66.4 against 72.9 ms
-            (`benchmarks/stage2_step.py --threads 2 --rounds 8`).
-        unet_bottleneck_dilation: dilation of the convolutions of the U-Net's deepest level
-            (`nerffeat_lite.stage2.unet.UNet`): 1 is the plain U-Net; the full-resolution preset
-            (`nerffeat_lite.config.full_resolution_stage2`) uses 4 and says why.
-        siren_width, siren_layers, siren_omega0: feature field (the paper's code: 256, 2, 30;
-            omega0 = 10 gives smoother initial features that a CNN learns faster: measured
-            correspondence accuracy 0.27 vs 0.19 after 600 steps on the gadget). Width 128
-            instead of 256 gave the same gadget accuracy (0.872 vs 0.873, IoU 0.877 vs 0.892,
-            seed 0, (32, 32, 64)) and its forward + backward pass on a step's 2560 points took
-            10 instead of 27-36 ms (one thread): the time the wider U-Net spends.
-        lr_cnn, lr_field: peak learning rates of the U-Net and of the feature field.
-        warmup_steps: linear warm-up of both learning rates.
-        lr_final_factor: after warm-up the rates decay exponentially to this fraction. 0.3
-            measured best on the gadget (`benchmarks/stage2.py --set lr_final_factor=...`, 2000
-            steps, one run each): held-out accuracy 0.52 / 0.61 / 0.54 / 0.57 and IoU 0.71 /
-            0.73 / 0.73 / 0.73 at 0.1 / 0.3 / 0.5 / 1.0 (doubling ``lr_cnn`` instead: 0.50).
-        mask_weight: weight of the mask loss (`nerffeat_lite.stage2.mask_loss.mask_loss`).
-        mask_dice: weight of the soft Dice term in the mask loss, beside its BCE. On the gadget
-            (`benchmarks/stage2.py --set ...`, 1600 steps, one run each) held-out accuracy / IoU
-            were 0.829 / 0.849 with BCE alone, 0.817 / 0.889 with Dice 1 and 0.759 / 0.912 with
-            Dice 3; ``mask_weight`` 4 instead gave 0.744 / 0.918: the mask head shares the U-Net's
-            finest channels with the features, and what it gains they lose. Also tried, with BCE
-            alone: a full-resolution refiner of the mask logit seeing the image (three 3x3
-            convolutions, 16 channels) 0.830 / 0.854; with Dice 1, a mask branch of its own
-            (3x3 convolution, 16 channels, ReLU, 1x1) 0.788 / 0.880.
-        key_noise: std of Gaussian noise added to the NeRF features in training (SurfEmb, the
-            paper's code: 1e-3).
-        surface_samples: samples per ray when the surface points are computed.
-        backgrounds: procedural backgrounds in the augmentation bank.
-        background_context: each bank background is a crop-sized window of one drawn on a canvas
-            this many crop sides wide (`nerffeat_lite.stage2.augment.background_bank`), so its
-            clutter
-            has the scale it has around the object in the images (data_synth's 160 px wide
-            images hold crops of about 64 px). On the gadget (`benchmarks/stage2.py --seed S
-            --set background_context=...`, one run per seed) held-out accuracy / IoU were
-            0.870 / 0.882 (seed 0) and 0.854 / 0.886 (seed 1) with 1 (backgrounds drawn whole at
-            the crop size), 0.873 / 0.892 and 0.863 / 0.896 with 2.5; 256 backgrounds instead of
-            64 (seed 0, 2.5) gave 0.852 / 0.879.
-        augment: augmentation settings.
-    """
-
-    crop_size: int = 64
-    steps: int = 1600
-    max_seconds: float = 900.0
-    batch_images: int = 8
-    positives_per_image: int = 256
-    negatives: int = 512
-    feature_dim: int = 12
-    unet_widths: tuple[int, ...] = (40, 40, 64)
-    unet_stem_stride: int = 2
-    unet_dtype: str = "auto"
-    unet_norm: str = "batch"
-    unet_upsample: str = "nearest"
-    unet_bottleneck_dilation: int = 1
-    siren_width: int = 128
-    siren_layers: int = 2
-    siren_omega0: float = 10.0
-    lr_cnn: float = 2e-3
-    lr_field: float = 1e-3
-    warmup_steps: int = 50
-    lr_final_factor: float = 0.3
-    mask_weight: float = 1.0
-    mask_dice: float = 1.0
-    key_noise: float = 1e-3
-    surface_samples: int = 64
-    backgrounds: int = 64
-    background_context: float = 2.5
-    augment: AugmentConfig = field(default_factory=AugmentConfig)
-
-    def __post_init__(self) -> None:
-        counts = (self.steps, self.batch_images, self.positives_per_image, self.negatives)
-        if min(counts) < 1 or self.crop_size < 8:
-            raise ValueError(
-                "steps, batch_images, positives_per_image, negatives must be >= 1 and "
-                f"crop_size >= 8, got {counts} and {self.crop_size}"
-            )
-        if self.unet_dtype == "auto":
-            dtype = "bfloat16" if native_bfloat16() else "float32"
-            object.__setattr__(self, "unet_dtype", dtype)
-        if self.unet_dtype not in COMPUTE_DTYPES:
-            raise ValueError(
-                f"unet_dtype must be 'auto' or one of {COMPUTE_DTYPES}, got {self.unet_dtype!r}"
-            )
-        if self.unet_norm not in NORMS:
-            raise ValueError(f"unet_norm must be one of {NORMS}, got {self.unet_norm!r}")
-        if self.unet_bottleneck_dilation < 1:
-            raise ValueError(
-                f"unet_bottleneck_dilation must be >= 1, got {self.unet_bottleneck_dilation}"
-            )
-        if self.unet_upsample not in UPSAMPLINGS:
-            raise ValueError(
-                f"unet_upsample must be one of {UPSAMPLINGS}, got {self.unet_upsample!r}"
-            )
-        if self.mask_weight < 0 or self.mask_dice < 0:
-            raise ValueError(
-                f"mask_weight and mask_dice must be >= 0, got {self.mask_weight}, {self.mask_dice}"
-            )
-        if self.max_seconds <= 0 or self.warmup_steps < 0:
-            raise ValueError("max_seconds must be positive and warmup_steps non-negative")
-        if not self.background_context >= 1.0:
-            raise ValueError(f"background_context must be >= 1, got {self.background_context}")
-        if isinstance(self.augment, dict):  # rebuilt from a checkpoint
-            object.__setattr__(self, "augment", AugmentConfig(**self.augment))
-        object.__setattr__(self, "unet_widths", tuple(self.unet_widths))
-
-    def learning_rate_factor(self, step: int) -> float:
-        """Multiplier of the peak learning rates at ``step`` (1-based)."""
-        if step <= self.warmup_steps:
-            return step / self.warmup_steps
-        progress = (step - self.warmup_steps) / max(1, self.steps - self.warmup_steps)
-        return self.lr_final_factor**progress
 
 
 @dataclass
@@ -330,17 +149,17 @@ def _sample_pixels(
 
 
 def make_unet(config: Stage2Config, output_features: int) -> UNet:
-    """A freshly initialised U-Net with the configuration's ``unet_*`` settings and
+    """A freshly initialised U-Net with the configuration's ``unet`` settings and
     ``output_features`` output channels besides the mask logit (stage 2: ``feature_dim``; the
     regression baseline, `nerffeat_lite.baselines.regression`: 3 coordinates)."""
     return UNet(
         output_features,
-        config.unet_widths,
-        config.unet_stem_stride,
-        config.unet_dtype,
-        config.unet_norm,
-        config.unet_upsample,
-        config.unet_bottleneck_dilation,
+        config.unet.widths,
+        config.unet.stem_stride,
+        config.unet.dtype,
+        config.unet.norm,
+        config.unet.upsample,
+        config.unet.bottleneck_dilation,
     )
 
 
@@ -348,7 +167,10 @@ def _initial_model(stage1: Stage1Model, config: Stage2Config) -> Stage2Model:
     return Stage2Model(
         stage1=stage1,
         feature_field=SirenField(
-            config.feature_dim, config.siren_width, config.siren_layers, config.siren_omega0
+            config.feature_dim,
+            config.feature_field.width,
+            config.feature_field.layers,
+            config.feature_field.omega0,
         ),
         cnn=make_unet(config, config.feature_dim),
         config=config,

@@ -3,7 +3,7 @@
 Encoder levels halve the resolution (max pooling) and double the width; the decoder upsamples
 bilinearly, concatenates the encoder's map of the same level (skip connection) and convolves.
 Each convolution block is ``(conv 3x3 -> norm -> ReLU) x 2``, the norm BatchNorm or GroupNorm
-(``norm``). BatchNorm trains faster here (`nerffeat_lite.stage2.train.Stage2Config.unet_norm`); it
+(``norm``). BatchNorm trains faster here (`nerffeat_lite.stage2.config.UNetConfig.norm`); it
 normalises with the batch's statistics in training and with running averages in ``eval()`` mode,
 so an evaluated image's output does not depend on its batch mates, and it trains with any batch
 whose maps have more than one pixel (the batch-size ablation trains on one image at a time).
@@ -12,8 +12,7 @@ multiple of ``2^levels`` and the output is cropped back, so odd sizes work. The 
 in the channels-last memory layout by default (`UNet.use_channels_last`), which oneDNN's CPU
 convolutions run faster; the weights and outputs are the same up to float rounding. No
 pretrained weights (none are available offline; `nerffeat_lite.stage2.train.fit_stage2` can start
-from
-another object's trained U-Net); the paper's U-Net has a ResNet-18 encoder and sees 224 px
+from another object's trained U-Net); the paper's U-Net has a ResNet-18 encoder and sees 224 px
 crops, this one is sized for 64-96 px crops on a CPU.
 """
 
@@ -40,11 +39,8 @@ UPSAMPLINGS = ("bilinear", "nearest")
 def native_bfloat16() -> bool:
     """Whether this CPU computes bfloat16 in hardware (AVX512-BF16 or AMX tiles).
 
-    Elsewhere bfloat16 is emulated and slow: on an AVX2-only AMD EPYC (Zen 1) one training step
-    of the default U-Net (batch 8, 64 px, one thread) took 1.50 s in bfloat16 against 0.11 s in
-    float32; on a Xeon with AMX, 0.10 s against 0.13 s; on an AMD EPYC with AVX512-BF16 and no
-    AMX (Zen 4 class, two threads, `benchmarks/unet_dtype.py`), a step of the full profile's
-    full-resolution U-Net took 51 ms against 99 ms.
+    Elsewhere bfloat16 is emulated and about ten times slower than float32
+    (`benchmarks.speed.unet_dtype` times both on this CPU).
     """
     return bool(torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported())
 
@@ -102,8 +98,7 @@ class UNet(torch.nn.Module):
     """``(B, 3, H, W)`` images in [0, 1] -> ``(B, F, H, W)`` features and ``(B, H, W)`` mask logits.
 
     Args:
-        feature_dim: feature channels ``F`` (the paper: 12); one more channel, the last, is the
-            mask logit (as the paper's code).
+        feature_dim: feature channels ``F`` (the paper: 12), plus one, the last: the mask logit.
         widths: channels per level, finest first; ``len(widths) - 1`` poolings.
         stem_stride: 1, or the stride of a 3x3 convolution before the first level: the U-Net
             then runs at ``1/stem_stride`` of the resolution (about ``stem_stride**2`` times
@@ -118,14 +113,11 @@ class UNet(torch.nn.Module):
             ``"bilinear"`` (the default, which checkpoints written before this option hold) or
             ``"nearest"`` (each value repeated 2 x 2; the 3x3 convolutions that follow smooth
             it). The final upsampling to the input size (``stem_stride`` > 1) stays bilinear.
-            Nearest's backward pass is a sum over 2 x 2 blocks, bilinear's a scatter: on a Xeon
-            with AMX (bfloat16, channels-last, batch 8, two threads) forward + backward of the
-            (32, 48, 96) U-Net's two upsamplings took 3.5 ms against 11.7 ms.
-        bottleneck_dilation: dilation of both 3x3 convolutions of the deepest level (zero
-            padding of as many pixels keeps the map's size): ``d`` spaces their taps ``d``
-            pixels apart, so each covers ``2d + 1`` pixels of that level's map for the same
-            cost. 1 (the default, which checkpoints written before this option hold) is the
-            plain U-Net.
+            Nearest's backward pass is a sum over 2 x 2 blocks, bilinear's a scatter, so it is
+            cheaper.
+        bottleneck_dilation: dilation ``d`` of both 3x3 convolutions of the deepest level
+            (padding ``d`` keeps the map's size): each covers ``2d + 1`` pixels for the same
+            cost; 1 (the default) is the plain U-Net.
 
     Example:
         >>> net = UNet(feature_dim=12, widths=(8, 16))
@@ -184,11 +176,8 @@ class UNet(torch.nn.Module):
     def use_channels_last(self, enabled: bool) -> UNet:
         """Compute in the channels-last memory layout (``enabled``, the default) or the
         contiguous one: moves the parameters and sets the layout inputs are given. Changes
-        speed, not results (beyond float rounding) or the state dict. On a 2-core AMD EPYC the
-        default U-Net's forward + backward pass (batch 8, 64 px, training mode) took 56 ms
-        channels-last against 66 ms contiguous in one thread and 37 against 43 ms in two
-        (five alternating rounds each, scratch timing); a whole stage-2 step gains less
-        (`benchmarks/stage2_step.py`)."""
+        speed, not results (beyond float rounding) or the state dict; oneDNN's CPU convolutions
+        run faster channels-last (see docs/decisions.md)."""
         self.channels_last = bool(enabled)
         layout = torch.channels_last if self.channels_last else torch.contiguous_format
         return self.to(memory_format=layout)

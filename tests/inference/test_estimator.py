@@ -22,8 +22,9 @@ from nerffeat_lite.inference.mask_head import largest_component, uncrop_mask
 from nerffeat_lite.inference.pnp import PnPConfig, solve_pnp
 from nerffeat_lite.inference.prediction import PosePrediction
 from nerffeat_lite.stage1.train import Stage1Config, Stage1Model
+from nerffeat_lite.stage2.config import FeatureFieldConfig, Stage2Config, UNetConfig
 from nerffeat_lite.stage2.evaluate import FeatureCloud
-from nerffeat_lite.stage2.train import Stage2Config, Stage2Model
+from nerffeat_lite.stage2.train import Stage2Model
 from nerffeat_lite.stage2.unet import UNet
 
 
@@ -34,7 +35,9 @@ def _rotation(angle: float) -> torch.Tensor:
 
 def _model(anchor: torch.Tensor, bounds: Bounds) -> Stage2Model:
     stage1 = Stage1Model(GridField(resolution=4), bounds, anchor, Stage1Config())
-    config = Stage2Config(crop_size=16, unet_widths=(4,), siren_width=8)
+    config = Stage2Config(
+        crop_size=16, unet=UNetConfig(widths=(4,)), feature_field=FeatureFieldConfig(width=8)
+    )
     return Stage2Model(stage1, SirenField(12, 8), UNet(12, (4,)), config)
 
 
@@ -317,7 +320,9 @@ def _box_estimator(**config) -> PoseEstimator:
     )
     box = ConstantBox(200.0, -_BOX_HALF / 50.0, _BOX_HALF / 50.0)
     stage1 = Stage1Model(box, bounds, torch.eye(4, dtype=torch.float64), Stage1Config())
-    stage2 = Stage2Config(crop_size=64, unet_widths=(4,), siren_width=8)
+    stage2 = Stage2Config(
+        crop_size=64, unet=UNetConfig(widths=(4,)), feature_field=FeatureFieldConfig(width=8)
+    )
     model = Stage2Model(stage1, SirenField(12, 8), UNet(12, (4,)), stage2)
     cloud = FeatureCloud(points=torch.zeros(1, 3), features=torch.randn(1, 12))
     return PoseEstimator(model, cloud, InferenceConfig(**config))

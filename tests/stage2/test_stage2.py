@@ -11,7 +11,7 @@ from nerffeat_lite.bop import load_models_info
 from nerffeat_lite.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
 from nerffeat_lite.geometry.cameras import project_points
 from nerffeat_lite.stage1.train import Stage1Config, fit_stage1
-from nerffeat_lite.stage2 import train as stage2
+from nerffeat_lite.stage2 import config as stage2_config
 from nerffeat_lite.stage2 import unet
 from nerffeat_lite.stage2.artifacts import (
     load_stage2,
@@ -20,6 +20,7 @@ from nerffeat_lite.stage2.artifacts import (
     stage2_model,
 )
 from nerffeat_lite.stage2.augment import AugmentConfig
+from nerffeat_lite.stage2.config import FeatureFieldConfig, Stage2Config, UNetConfig
 from nerffeat_lite.stage2.evaluate import (
     cnn_outputs,
     evaluate_stage2,
@@ -28,7 +29,6 @@ from nerffeat_lite.stage2.evaluate import (
 )
 from nerffeat_lite.stage2.surface import surface_maps, thin_points
 from nerffeat_lite.stage2.train import (
-    Stage2Config,
     TrainingBatches,
     cnn_outputs_at,
     fit_stage2,
@@ -53,8 +53,8 @@ TINY = Stage2Config(
     batch_images=4,
     positives_per_image=32,
     negatives=64,
-    unet_widths=(4, 8),
-    siren_width=16,
+    unet=UNetConfig(widths=(4, 8)),
+    feature_field=FeatureFieldConfig(width=16),
     warmup_steps=5,
     surface_samples=24,
     backgrounds=4,
@@ -346,7 +346,7 @@ def test_an_initial_cnn_starts_the_unet_and_is_left_alone(stage1, views, surface
 
 
 def test_an_initial_cnn_of_another_architecture_is_refused(stage1, views, surfaces):
-    other = UNet(TINY.feature_dim, (8, 8), TINY.unet_stem_stride, norm=TINY.unet_norm)
+    other = UNet(TINY.feature_dim, (8, 8), TINY.unet.stem_stride, norm=TINY.unet.norm)
     with pytest.raises(ValueError, match="initial_cnn must be a UNet"):
         fit_stage2(stage1, views, TINY, progress=False, surfaces=surfaces, initial_cnn=other)
 
@@ -378,13 +378,13 @@ def test_batches_leave_the_global_random_state_alone(views, surfaces):
 
 
 def test_auto_dtype_becomes_the_one_this_cpu_runs_fast(monkeypatch):
-    monkeypatch.setattr(stage2, "native_bfloat16", lambda: True)
-    assert Stage2Config().unet_dtype == "bfloat16"
-    monkeypatch.setattr(stage2, "native_bfloat16", lambda: False)
-    assert Stage2Config().unet_dtype == "float32"
-    assert Stage2Config(unet_dtype="bfloat16").unet_dtype == "bfloat16"  # a choice is kept
-    with pytest.raises(ValueError, match="unet_dtype"):
-        Stage2Config(unet_dtype="float16")
+    monkeypatch.setattr(stage2_config, "native_bfloat16", lambda: True)
+    assert Stage2Config().unet.dtype == "bfloat16"
+    monkeypatch.setattr(stage2_config, "native_bfloat16", lambda: False)
+    assert Stage2Config().unet.dtype == "float32"
+    assert UNetConfig(dtype="bfloat16").dtype == "bfloat16"  # a choice is kept
+    with pytest.raises(ValueError, match="UNetConfig.dtype"):
+        UNetConfig(dtype="float16")
 
 
 def test_a_bfloat16_checkpoint_runs_in_float32_without_native_bfloat16(
@@ -440,30 +440,33 @@ def test_a_checkpoint_from_before_the_norm_upsample_and_dilation_options_loads_a
     tmp_path, stage1, views
 ):
     # Written before the options existed: GroupNorm, bilinear upsampling, no dilation.
-    config = dataclasses.replace(TINY, steps=2, unet_norm="group", unet_upsample="bilinear")
+    unet = dataclasses.replace(TINY.unet, norm="group", upsample="bilinear")
+    config = dataclasses.replace(TINY, steps=2, unet=unet)
     model = fit_stage2(stage1, views, config, seed=0, progress=False)
     save_stage2(model, tmp_path / "stage2.pt", tmp_path / "stage1.pt")
     payload = load_checkpoint(tmp_path / "stage2.pt")
-    del payload["cnn_config"]["norm"], payload["config"]["unet_norm"]
-    del payload["cnn_config"]["upsample"], payload["config"]["unet_upsample"]
+    del payload["cnn_config"]["norm"], payload["config"]["unet"]["norm"]
+    del payload["cnn_config"]["upsample"], payload["config"]["unet"]["upsample"]
     del payload["cnn_config"]["bottleneck_dilation"]
-    del payload["config"]["unet_bottleneck_dilation"]
+    del payload["config"]["unet"]["bottleneck_dilation"]
     save_checkpoint(tmp_path / "old.pt", payload)
     loaded = load_stage2(tmp_path / "old.pt")
-    assert loaded.config.unet_bottleneck_dilation == 1 == loaded.cnn.bottleneck_dilation
-    assert loaded.config.unet_norm == "group" and loaded.cnn.norm == "group"
-    assert loaded.config.unet_upsample == "bilinear" and loaded.cnn.upsample == "bilinear"
+    assert loaded.config.unet.bottleneck_dilation == 1 == loaded.cnn.bottleneck_dilation
+    assert loaded.config.unet.norm == "group" and loaded.cnn.norm == "group"
+    assert loaded.config.unet.upsample == "bilinear" and loaded.cnn.upsample == "bilinear"
     images = torch.rand(2, 3, 24, 24)
     torch.testing.assert_close(loaded.cnn(images)[0], model.cnn(images)[0], rtol=0, atol=0)
 
 
 def test_unet_norm_mask_weights_and_background_context_are_checked():
-    with pytest.raises(ValueError, match="unet_norm"):
-        Stage2Config(unet_norm="layer")
-    with pytest.raises(ValueError, match="unet_upsample"):
-        Stage2Config(unet_upsample="bicubic")
-    with pytest.raises(ValueError, match="unet_bottleneck_dilation"):
-        Stage2Config(unet_bottleneck_dilation=0)
+    with pytest.raises(ValueError, match="UNetConfig.norm"):
+        UNetConfig(norm="layer")
+    with pytest.raises(ValueError, match="UNetConfig.upsample"):
+        UNetConfig(upsample="bicubic")
+    with pytest.raises(ValueError, match="UNetConfig.bottleneck_dilation"):
+        UNetConfig(bottleneck_dilation=0)
+    with pytest.raises(ValueError, match="FeatureFieldConfig.width"):
+        FeatureFieldConfig(width=0)
     with pytest.raises(ValueError, match="mask_dice"):
         Stage2Config(mask_dice=-1.0)
     with pytest.raises(ValueError, match="background_context"):
