@@ -18,44 +18,15 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import torch
+from tiny_fit import TINY_DATA, TINY_FIT
 
-from data_synth import SynthConfig, generate_dataset
+from data_synth import generate_dataset
 from nerffeat_lite import cli
 from nerffeat_lite.bop import HEADER, BopDataset, PoseEstimate, read_results_csv, write_results_csv
 from nerffeat_lite.checkpoints import load_checkpoint, save_checkpoint
-from nerffeat_lite.config import preset
 from nerffeat_lite.errors import FileProblem
 from nerffeat_lite.inference.estimator import PoseEstimator
 from nerffeat_lite.run_folder import RUN_FILES, RUN_FORMAT, check_run_target, read_run_json
-from nerffeat_lite.stage1.train import Stage1Config
-from nerffeat_lite.stage2.config import FeatureFieldConfig, Stage2Config, UNetConfig
-
-# lr_grid=0.3: in so few steps the default rate leaves some views without a surface pixel.
-TINY = dataclasses.replace(
-    preset("quick"),
-    stage1=Stage1Config(
-        crop_size=24,
-        steps=40,
-        rays_per_step=256,
-        n_samples=24,
-        coarse_resolution=16,
-        grid_resolution=24,
-        upsample_at=0.5,
-        lr_grid=0.3,
-    ),
-    stage2=Stage2Config(
-        crop_size=24,
-        steps=5,
-        batch_images=4,
-        positives_per_image=32,
-        negatives=64,
-        unet=UNetConfig(widths=(4, 8)),
-        feature_field=FeatureFieldConfig(width=16),
-        warmup_steps=2,
-        surface_samples=24,
-        backgrounds=4,
-    ),
-)
 
 
 def _run(argv: list) -> tuple[int, str, str]:
@@ -68,15 +39,7 @@ def _run(argv: list) -> tuple[int, str, str]:
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory) -> Path:
-    config = SynthConfig(
-        objects=("gadget",),
-        train_views=10,
-        test_views=3,
-        occluded_test_views=1,
-        width=64,
-        height=48,
-    )
-    return generate_dataset(tmp_path_factory.mktemp("synth") / "data", config, progress=False)
+    return generate_dataset(tmp_path_factory.mktemp("synth") / "data", TINY_DATA, progress=False)
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +62,7 @@ def test_only(dataset, tmp_path_factory) -> Path:
 def fitted(train_only, tmp_path_factory) -> SimpleNamespace:
     run = tmp_path_factory.mktemp("runs") / "run"
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(cli, "preset", lambda name: dataclasses.replace(TINY, profile=name))
+        patch.setattr(cli, "preset", lambda name: dataclasses.replace(TINY_FIT, profile=name))
         code, out, err = _run(
             ["fit", "--dataset", train_only, "--obj-id", 1, "--out", run, "--profile", "quick"]
             + ["--seed", 3]
@@ -438,3 +401,10 @@ def test_python_dash_m_exits_with_the_code_of_main(capsys, monkeypatch, tmp_path
     captured = capsys.readouterr()
     assert captured.out == ""
     assert captured.err.splitlines() == [f"error: {results}: missing file"]
+
+
+def test_the_console_script_runs_main():
+    from importlib.metadata import entry_points
+
+    [script] = entry_points(group="console_scripts", name="nerffeat-lite")
+    assert script.load() is cli.main

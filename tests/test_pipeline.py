@@ -5,55 +5,22 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
+from tiny_fit import TINY_DATA, TINY_FIT
 
 import nerffeat_lite
-from data_synth import SynthConfig, generate_dataset
+from data_synth import generate_dataset
 from nerffeat_lite.bop import BopDataset, load_rgb
-from nerffeat_lite.config import preset
 from nerffeat_lite.errors import FileProblem
 from nerffeat_lite.inference.config import InferenceConfig, MatchingConfig
-from nerffeat_lite.stage1.train import Stage1Config
-from nerffeat_lite.stage2.config import FeatureFieldConfig, Stage2Config, UNetConfig
 
 TINY = dataclasses.replace(
-    preset("quick"),
-    stage1=Stage1Config(
-        crop_size=24,
-        steps=40,
-        rays_per_step=256,
-        n_samples=24,
-        coarse_resolution=16,
-        grid_resolution=24,
-        upsample_at=0.5,
-        lr_grid=0.3,
-    ),
-    stage2=Stage2Config(
-        crop_size=24,
-        steps=5,
-        batch_images=4,
-        positives_per_image=32,
-        negatives=64,
-        unet=UNetConfig(widths=(4, 8)),
-        feature_field=FeatureFieldConfig(width=16),
-        warmup_steps=2,
-        surface_samples=24,
-        backgrounds=4,
-    ),
-    inference=InferenceConfig(matching=MatchingConfig(max_matches=100)),
+    TINY_FIT, inference=InferenceConfig(matching=MatchingConfig(max_matches=100))
 )
 
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
-    config = SynthConfig(
-        objects=("gadget",),
-        train_views=10,
-        test_views=3,
-        occluded_test_views=1,
-        width=64,
-        height=48,
-    )
-    return generate_dataset(tmp_path_factory.mktemp("synth") / "data", config, progress=False)
+    return generate_dataset(tmp_path_factory.mktemp("synth") / "data", TINY_DATA, progress=False)
 
 
 @pytest.fixture(scope="module")

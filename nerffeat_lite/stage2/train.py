@@ -307,7 +307,7 @@ def train_steps(
 
     The steps run in the process's torch threads: on a 2-core AMD EPYC (AVX2, float32 U-Net) a
     default stage-2 step took 144.8 ms in one thread with a worker making the batches and
-    107.5 ms in two threads with the batches made in the loop (`benchmarks/prefetch.py
+    107.5 ms in two threads with the batches made in the loop (`benchmarks.speed.prefetch
     --rounds 3`, side by side).
     `nerffeat_lite.experiments.ablation`'s workers run two one-thread trainings side by side
     instead. A
