@@ -7,9 +7,9 @@ import argparse
 import ast
 import dataclasses
 import datetime
+import importlib
 import json
 import re
-import subprocess
 import sys
 from pathlib import Path
 
@@ -176,14 +176,12 @@ def test_docstring_gives_the_usage_and_the_record_is_named_after_the_module(modu
 
 
 @pytest.mark.parametrize("module", MODULES)
-def test_module_imports_and_its_help_exits_0(module):
-    result = subprocess.run(
-        [sys.executable, "-m", f"benchmarks.{module}", "--help"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    assert result.returncode == 0, result.stdout + result.stderr
-    assert "usage:" in result.stdout
-    assert "--json" in result.stdout
+def test_module_imports_and_its_help_exits_0(module, monkeypatch, capsys):
+    benchmark = importlib.import_module(f"benchmarks.{module}")
+    monkeypatch.setattr(sys, "argv", [f"benchmarks.{module}", "--help"])
+    with pytest.raises(SystemExit) as stop:
+        benchmark.main()
+    assert stop.value.code == 0
+    out = capsys.readouterr().out
+    assert "usage:" in out
+    assert "--json" in out
