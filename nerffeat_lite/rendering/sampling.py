@@ -62,9 +62,9 @@ class RaySamples:
     """Intervals along rays.
 
     Attributes:
-        starts: ``(..., S)`` interval starts.
-        ends: ``(..., S)`` interval ends (``starts[..., i + 1] == ends[..., i]``).
-        points: ``(..., S)`` the sample parameter inside each interval.
+        starts: ``(..., M)`` interval starts.
+        ends: ``(..., M)`` interval ends (``starts[..., i + 1] == ends[..., i]``).
+        points: ``(..., M)`` the sample parameter inside each interval.
     """
 
     starts: torch.Tensor
@@ -73,7 +73,7 @@ class RaySamples:
 
     @property
     def lengths(self) -> torch.Tensor:
-        """``(..., S)`` interval lengths in units of the ray direction."""
+        """``(..., M)`` interval lengths in units of the ray direction."""
         return self.ends - self.starts
 
 
@@ -92,12 +92,12 @@ def stratified_samples(
     Args:
         near: ``(...)`` start of each ray's segment.
         far: ``(...)`` end of each ray's segment (``>= near``).
-        n_samples: samples per ray ``S``.
+        n_samples: samples per ray ``M``.
         generator: random generator for the jitter (pass one for reproducible runs).
         jitter: draw the sample uniformly in each bin instead of at its centre.
 
     Returns:
-        `RaySamples` with tensors of shape ``(..., S)``.
+        `RaySamples` with tensors of shape ``(..., M)``.
     """
     if n_samples < 1:
         raise ValueError(f"n_samples must be >= 1, got {n_samples}")

@@ -1,6 +1,6 @@
 """Emission-absorption volume rendering: the paper's colour, feature and silhouette equations.
 
-For samples ``i = 1..S`` along a ray with density ``sigma_i`` over intervals of length ``delta_i``
+For samples ``i = 1..M`` along a ray with density ``sigma_i`` over intervals of length ``delta_i``
 (the paper's ``d_i`` is the optical thickness ``tau_i = sigma_i delta_i``):
 
 * transmittance before sample i: ``T_i = exp(-sum_{j<i} tau_j)``
@@ -34,11 +34,11 @@ def compositing_weights(
     """Blend weights ``w_i = T_i (1 - exp(-sigma_i delta_i))`` and transmittances ``T_i``.
 
     Args:
-        densities: ``(..., S)`` non-negative densities sigma_i.
-        lengths: ``(..., S)`` interval lengths delta_i in the same length unit.
+        densities: ``(..., M)`` non-negative densities sigma_i.
+        lengths: ``(..., M)`` interval lengths delta_i in the same length unit.
 
     Returns:
-        ``weights (..., S)`` and ``transmittance (..., S + 1)``, where ``transmittance[..., i]`` is
+        ``weights (..., M)`` and ``transmittance (..., M + 1)``, where ``transmittance[..., i]`` is
         ``T_i`` (light left before sample i) and ``transmittance[..., -1]`` is the final one.
 
     Example:
@@ -69,7 +69,7 @@ class RenderedRays:
         silhouette: ``(N,)`` ``1 - T_final`` in [0, 1].
         depth: ``(N,)`` expected depth ``sum w s / S`` in ray-parameter units (camera z for
             z-normalised rays); 0 where the ray is empty.
-        weights: ``(N, S)`` blend weights.
+        weights: ``(N, M)`` blend weights.
         samples: the `RaySamples` the field was evaluated at.
     """
 
@@ -91,11 +91,11 @@ def render_rays(
     """Evaluate a field along rays and composite colour, feature, silhouette and depth.
 
     Args:
-        field: callable ``(points (N, S, 3), unit directions (N, S, 3)) -> FieldOutput``.
+        field: callable ``(points (N, M, 3), unit directions (N, M, 3)) -> FieldOutput``.
         origins: ``(N, 3)`` ray origins.
         directions: ``(N, 3)`` ray directions; the sample parameters are in units of their
             length, and densities are integrated over world length ``delta * |d|``.
-        samples: intervals with tensors of shape ``(N, S)``.
+        samples: intervals with tensors of shape ``(N, M)``.
         background: optional ``(3,)`` or ``(N, 3)`` colour behind the object.
 
     Returns:
@@ -108,7 +108,7 @@ def render_rays(
         )
     if samples.points.ndim != 2 or samples.points.shape[0] != origins.shape[0]:
         raise ValueError(
-            f"samples must be (N={origins.shape[0]}, S), got {tuple(samples.points.shape)}"
+            f"samples must be (N={origins.shape[0]}, M), got {tuple(samples.points.shape)}"
         )
     norms = directions.norm(dim=-1, keepdim=True)  # (N, 1)
     points = origins[:, None, :] + samples.points[..., None] * directions[:, None, :]
@@ -139,8 +139,8 @@ def quantile_depth(
     equals only for a symmetric weight distribution.
 
     Args:
-        weights: ``(N, S)`` blend weights (`compositing_weights`).
-        samples: the ``(N, S)`` intervals they belong to.
+        weights: ``(N, M)`` blend weights (`compositing_weights`).
+        samples: the ``(N, M)`` intervals they belong to.
         silhouette: ``(N,)`` their sums.
         quantile: in (0, 1).
 
@@ -151,7 +151,7 @@ def quantile_depth(
         raise ValueError(f"quantile must lie in (0, 1), got {quantile}")
     if weights.ndim != 2 or weights.shape != samples.starts.shape:
         raise ValueError(
-            f"weights {tuple(weights.shape)} must be (N, S) like the samples "
+            f"weights {tuple(weights.shape)} must be (N, M) like the samples "
             f"{tuple(samples.starts.shape)}"
         )
     cumulative = torch.cumsum(weights, dim=-1) / silhouette.clamp_min(_EMPTY)[:, None]
