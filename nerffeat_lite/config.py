@@ -134,9 +134,10 @@ class SeriesConfig:
         stage1_comparison_seconds: wall-time budget of notebook 02's grid vs MLP comparison.
         stage1_objects: the objects notebook 02 fits and gates.
         symmetry_objects: the symmetric objects notebook 05 trains.
-        symmetry_steps: stage-2 steps of notebook 05's rows for ``symmetry_objects``, both
-            methods; None keeps ``stage2.steps``. The full profile triples them: shading is the
-            texture-less objects' only cue.
+        symmetry_steps: stage-2 steps of notebook 05's NeRF-Feat rows for ``symmetry_objects``
+            (the ring's only with the plain U-Net; the regression baseline trains half of
+            ``stage2.steps``); None keeps ``stage2.steps``. The full profile triples them:
+            shading is the texture-less objects' only cue.
         symmetry_gate: the recalls notebook 05 asserts for them (None: no floor); the gadget's
             row is held to ``inference_gate`` there, as in notebook 04.
         symmetry_any_gate: the fraction of a symmetric object's matches that must lie on *some*
