@@ -4,10 +4,12 @@ Usage::
 
     python -m nerffeat_lite.course.book [--out outputs/book]
 
-The book's source is assembled in ``OUT/source`` (the settings and introduction of ``docs/book``,
-the committed notebooks, a table of contents in the notebooks' order) and built into
-``OUT/html``; nothing is executed. The check then requires a page per notebook, every image a
-page shows, and every internal link's target file and anchor.
+The book's source is assembled in ``OUT/source`` as the repository lays it out (the settings and
+introduction of ``docs/book``, the committed notebooks under ``notebooks/``, the records
+``docs/decisions.md`` and ``docs/measurements.md``, which the notebooks link to, a table of
+contents in the notebooks' order) and built into ``OUT/html``; nothing is executed. The check
+then requires a page per notebook, every image a page shows, and every internal link's target
+file and anchor.
 """
 
 from __future__ import annotations
@@ -25,11 +27,17 @@ from nerffeat_lite.experiments.series import NOTEBOOK_DIR, series_notebooks
 __all__ = ["BOOK_SETTINGS", "book_problems", "build_book", "main"]
 
 BOOK_SETTINGS = NOTEBOOK_DIR.parent / "docs" / "book"
+RECORDS = ("decisions", "measurements")
 
 
 def _table_of_contents(notebooks: list[Path]) -> str:
-    chapters = "\n".join(f"  - file: {path.stem}" for path in notebooks)
-    return f"format: jb-book\nroot: intro\nchapters:\n{chapters}\n"
+    lessons = "".join(f"      - file: notebooks/{path.stem}\n" for path in notebooks)
+    records = "".join(f"      - file: docs/{name}\n" for name in RECORDS)
+    return (
+        "format: jb-book\nroot: intro\nparts:\n"
+        f"  - caption: The series\n    chapters:\n{lessons}"
+        f"  - caption: Records\n    chapters:\n{records}"
+    )
 
 
 def build_book(out: Path, notebooks: Path = NOTEBOOK_DIR, settings: Path = BOOK_SETTINGS) -> Path:
@@ -47,8 +55,12 @@ def build_book(out: Path, notebooks: Path = NOTEBOOK_DIR, settings: Path = BOOK_
     source.mkdir(parents=True)
     for name in ("_config.yml", "intro.md"):
         shutil.copy(settings / name, source / name)
+    (source / "notebooks").mkdir()
     for path in paths:
-        shutil.copy(path, source / path.name)
+        shutil.copy(path, source / "notebooks" / path.name)
+    (source / "docs").mkdir()
+    for name in RECORDS:
+        shutil.copy(settings.parent / f"{name}.md", source / "docs" / f"{name}.md")
     (source / "_toc.yml").write_text(_table_of_contents(paths))
     build = out / "build"
     if build.exists():
@@ -97,30 +109,31 @@ def book_problems(html: Path, notebooks: list[Path]) -> list[str]:
     """What is missing in the built book: pages, images, link targets and anchors, one per line."""
     problems = []
     for path in notebooks:
-        if not (html / f"{path.stem}.html").exists():
-            problems.append(f"{path.stem}.html: no page for {path.name}")
+        if not (html / "notebooks" / f"{path.stem}.html").exists():
+            problems.append(f"notebooks/{path.stem}.html: no page for {path.name}")
     parsed: dict[Path, _PageParser] = {}
-    for page in sorted(html.glob("*.html")):
-        if page.name in {"genindex.html", "search.html"}:
+    for page in sorted(html.rglob("*.html")):
+        name = page.relative_to(html).as_posix()
+        if name in {"genindex.html", "search.html"} or name.startswith(("_static/", "_sources/")):
             continue
         content = parsed.setdefault(page, _parse(page))
         for image in content.images:
             if image.startswith("data:"):
                 continue
             if not (page.parent / unquote(urlsplit(image).path)).resolve().exists():
-                problems.append(f"{page.name}: image {image} is missing")
+                problems.append(f"{name}: image {image} is missing")
         for link in content.links:
             parts = urlsplit(link)
             if parts.scheme or parts.netloc or link.startswith("mailto:"):
                 continue
             target = (page.parent / unquote(parts.path)).resolve() if parts.path else page
             if not target.exists():
-                problems.append(f"{page.name}: link {link} points to a missing file")
+                problems.append(f"{name}: link {link} points to a missing file")
                 continue
             if parts.fragment and target.suffix == ".html":
                 anchors = parsed.setdefault(target, _parse(target)).anchors
                 if unquote(parts.fragment) not in anchors:
-                    problems.append(f"{page.name}: link {link} points to a missing anchor")
+                    problems.append(f"{name}: link {link} points to a missing anchor")
     return problems
 
 
@@ -134,7 +147,8 @@ def main(argv: list[str] | None = None) -> int:
         print(problem, file=sys.stderr)
     if problems:
         return 1
-    print(f"book: {html / 'index.html'} ({len(list(html.glob('*.html')))} pages)")
+    pages = len(list(html.glob("*.html")) + list(html.glob("*/*.html")))
+    print(f"book: {html / 'index.html'} ({pages} pages)")
     return 0
 
 
