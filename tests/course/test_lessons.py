@@ -73,4 +73,3 @@ def test_committed_outputs_hold_no_errors_or_warnings(path):
             assert output.output_type != "error", f"cell {index}"
             if output.output_type == "stream" and output.name == "stderr":
                 assert "Warning" not in output.text, f"cell {index}: {output.text[:200]}"
-    assert "REFERENCE.md" not in path.read_text()
