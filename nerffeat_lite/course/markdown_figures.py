@@ -93,7 +93,7 @@ def _supported(number: str, unit: str, values: list[float]) -> bool:
     candidates = [target] + ([target / 100.0] if unit == "%" else [])
     for value in values:
         for wanted, places in zip(candidates, (digits, digits + 2), strict=False):
-            if math.isclose(round(abs(value), places), wanted, abs_tol=0.5 * 10**-places * 1e-6):
+            if math.isclose(round(abs(value), places), wanted, abs_tol=1e-12):
                 return True
     return False
 
